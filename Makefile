@@ -1,0 +1,32 @@
+# The two commands of the README: `make demo` and `make test`. Both build .venv from nothing.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+export MUJOCO_GL ?= osmesa
+
+.PHONY: demo test lint system-deps clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+# Offscreen rendering (libosmesa6) and the browser of the dashboard tests (chromium).
+system-deps:
+	@if ! command -v chromium >/dev/null || ! ldconfig -p | grep -q libOSMesa; then \
+		apt-get update -qq && apt-get install -y -qq chromium libosmesa6 >/dev/null; fi
+
+demo: $(STAMP)
+	$(BIN)/tcopt demo
+
+test: $(STAMP) system-deps
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) .pytest_cache
