@@ -1,0 +1,48 @@
+"""The `tcopt` command: one dispatcher; each area registers its own subcommands.
+
+Core commands (simulate, optimize, bench) live in `core.cli`; the service commands (up,
+submit, sweep, status, export, ...) in the modules of this package. A subcommand module
+exposes `register(subparsers)`, and each parser sets `func(args) -> int` as its default.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMAND_MODULES = ("core.cli", "services.cli.client", "services.cli.up", "services.cli.demo")
+
+
+class CLIError(Exception):
+    """A user error: printed as one line on stderr, exit status 2, never a traceback."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tcopt", description=__doc__.splitlines()[0])
+    subparsers = parser.add_subparsers(dest="command", required=True)
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except CLIError as exc:
+        print(f"tcopt {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
