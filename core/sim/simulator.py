@@ -1,0 +1,60 @@
+"""MuJoCo stepping at 1 ms with torque motors, external forces and contact readings."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from core.robot.model import RobotModel
+from core.sim.scene import Bench, SeatBox, build_spec
+from core.sim.state_map import StateMap
+
+
+class Simulator:
+    def __init__(self, robot: RobotModel, bench: Bench | None = None,
+                 seat_boxes: tuple[SeatBox, ...] = (), sites=None):
+        self.robot = robot
+        self.model = build_spec(robot, bench, seat_boxes, sites).compile()
+        self.data = mujoco.MjData(self.model)
+        self.state_map = StateMap(robot, self.model)
+        self._force = np.zeros(6)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self.state_map.to_mujoco(q, np.zeros(self.robot.nv) if v is None else v,
+                                 self.data.qpos, self.data.qvel)
+        mujoco.mj_forward(self.model, self.data)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio (q, v) of the current MuJoCo state."""
+        return self.state_map.to_pinocchio(self.data.qpos, self.data.qvel)
+
+    def step(self, tau: np.ndarray, steps: int = 1) -> None:
+        """Hold joint torques `tau` (Pinocchio joint order) for `steps` physics steps."""
+        self.data.ctrl[:] = tau
+        mujoco.mj_step(self.model, self.data, nstep=steps)
+
+    def applied_torque(self) -> np.ndarray:
+        """Torques the motors applied (after MuJoCo's clamping to the limits)."""
+        return self.data.actuator_force.copy()
+
+    def set_body_force(self, body: str, force: np.ndarray) -> None:
+        """Constant world-frame force at the body's centre of mass (an external support)."""
+        self.data.xfrc_applied[self.model.body(body).id, :3] = force
+
+    def contact_bodies(self) -> set[str]:
+        """Names of robot bodies touching the environment now."""
+        bodies = set()
+        for contact in self.data.contact[: self.data.ncon]:
+            for geom in (contact.geom1, contact.geom2):
+                body = self.model.geom_bodyid[geom]
+                if body != 0:
+                    bodies.add(self.model.body(body).name)
+        return bodies
+
+    def site_position(self, name: str) -> np.ndarray:
+        return self.data.site(name).xpos.copy()
