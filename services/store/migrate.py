@@ -1,0 +1,55 @@
+"""`alembic upgrade head`, run by every start-up path (API, worker, `tcopt up`).
+
+Several processes may start at once (`--scale worker=N`), so the upgrade runs under a lock:
+a PostgreSQL advisory lock, or an exclusive file lock beside the SQLite database.
+"""
+
+from __future__ import annotations
+
+import fcntl
+from pathlib import Path
+
+from alembic import command
+from alembic.config import Config
+from sqlalchemy import text
+from sqlalchemy.engine import make_url
+
+from services.store.db import get_engine, is_sqlite
+
+ROOT = Path(__file__).resolve().parents[2]
+_ADVISORY_KEY = 0x7C0F7  # any constant shared by all tcopt processes
+
+
+def alembic_config() -> Config:
+    config = Config(str(ROOT / "alembic.ini"))
+    config.set_main_option("script_location", str(ROOT / "migrations"))
+    return config
+
+
+def _upgrade_on(connection) -> None:
+    config = alembic_config()
+    config.attributes["connection"] = connection
+    command.upgrade(config, "head")
+
+
+def upgrade(url: str) -> None:
+    """Bring the database at `url` to the newest schema; safe to call concurrently."""
+    engine = get_engine(url)
+    if is_sqlite(url):
+        database = make_url(url).database or ""
+        lock_path = Path(database + ".migrate.lock")
+        lock_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(lock_path, "w") as lock, engine.connect() as connection:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            _upgrade_on(connection)
+            connection.commit()
+        return
+    with engine.connect() as connection:
+        connection.execute(text("SELECT pg_advisory_lock(:k)"), {"k": _ADVISORY_KEY})
+        connection.commit()
+        try:
+            _upgrade_on(connection)
+            connection.commit()
+        finally:
+            connection.execute(text("SELECT pg_advisory_unlock(:k)"), {"k": _ADVISORY_KEY})
+            connection.commit()

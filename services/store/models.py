@@ -1,0 +1,149 @@
+"""SQLAlchemy models: sweeps group studies, studies own rollouts (one row per evaluation).
+
+The database is the source of truth of the service (like Optuna's RDB storage): a study's
+solver state is rebuilt from its rollout rows, a rollout's lease (owner, heartbeat, attempts)
+lets a reaper recover work from dead workers, and unique (study_id, index) makes a result
+written twice count once. Replay data sits in its own table so that listings never load it.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    Boolean,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    LargeBinary,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+from services.store.types import UTCDateTime, utcnow
+
+# Study states: queued (created, not started), running, then one of the final three.
+STUDY_ACTIVE = ("queued", "running")
+STUDY_FINAL = ("done", "failed", "cancelled")
+# Rollout states: queued and running are pending; done, failed, cancelled are final.
+ROLLOUT_PENDING = ("queued", "running")
+
+
+class Base(DeclarativeBase):
+    type_annotation_map = {dict[str, Any]: JSON, list[Any]: JSON, datetime: UTCDateTime}
+
+
+class Sweep(Base):
+    """One study per target and solver, submitted together and summarised together."""
+
+    __tablename__ = "sweeps"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    scenario: Mapped[str] = mapped_column(String(32))
+    solvers: Mapped[list[Any]]
+    # How the targets were chosen: {"kind": "original"|"random"|"list", ...}.
+    targets: Mapped[dict[str, Any]]
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+    studies: Mapped[list[Study]] = relationship(back_populates="sweep")
+
+
+class Study(Base):
+    """One TCO run (Algorithm 1) for one scenario instance and one solver."""
+
+    __tablename__ = "studies"
+    __table_args__ = (Index("ix_studies_sweep_state", "sweep_id", "state"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    sweep_id: Mapped[int | None] = mapped_column(ForeignKey("sweeps.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(String(200))
+    scenario: Mapped[str] = mapped_column(String(32))
+    # Keyword arguments of core.scenarios.make_scenario (target, support, controller, ...).
+    params: Mapped[dict[str, Any]]
+    solver: Mapped[str] = mapped_column(String(16))
+    solver_options: Mapped[dict[str, Any]]
+    seed: Mapped[int] = mapped_column(Integer)
+    # Requested budget (None: the scenario's default, resolved when the study starts).
+    budget: Mapped[int | None]
+    # Box of theta and the original waypoint: requested, or the scenario's, fixed at start.
+    lower: Mapped[list[Any] | None]
+    upper: Mapped[list[Any] | None]
+    theta0: Mapped[list[Any] | None]
+    state: Mapped[str] = mapped_column(String(16), default="queued", index=True)
+    reason: Mapped[str | None] = mapped_column(Text)
+    best_index: Mapped[int | None]
+    # Reaching only: reachable / possibly_reachable / unreachable (seed section 5.1).
+    case: Mapped[str | None] = mapped_column(String(24))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+    finished_at: Mapped[datetime | None]
+
+    sweep: Mapped[Sweep | None] = relationship(back_populates="studies")
+    rollouts: Mapped[list[Rollout]] = relationship(
+        back_populates="study", order_by="Rollout.index", cascade="all, delete-orphan"
+    )
+
+
+class Rollout(Base):
+    """One evaluation of one candidate theta: the unit of distributed work."""
+
+    __tablename__ = "rollouts"
+    __table_args__ = (
+        UniqueConstraint("study_id", "index", name="uq_rollouts_study_index"),
+        Index("ix_rollouts_state_heartbeat", "state", "heartbeat_at"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
+    index: Mapped[int]
+    generation: Mapped[int]
+    theta: Mapped[list[Any]]
+    state: Mapped[str] = mapped_column(String(16), default="queued")
+    attempts: Mapped[int] = mapped_column(default=0)
+    lease_owner: Mapped[str | None] = mapped_column(String(200))
+    heartbeat_at: Mapped[datetime | None]
+    enqueued_at: Mapped[datetime | None]
+    started_at: Mapped[datetime | None]
+    finished_at: Mapped[datetime | None]
+    # Costs (seed eq. 9-13): per-task tracking and goal, energy, j_c, and j_c relative to
+    # the study's original rollout (index 0), also per component.
+    tracking: Mapped[dict[str, Any] | None]
+    goal: Mapped[dict[str, Any] | None]
+    energy: Mapped[float | None] = mapped_column(Float)
+    t_end: Mapped[float | None] = mapped_column(Float)
+    j_c: Mapped[float | None] = mapped_column(Float)
+    rel_total: Mapped[float | None] = mapped_column(Float)
+    rel_tracking: Mapped[float | None] = mapped_column(Float)
+    rel_goal: Mapped[float | None] = mapped_column(Float)
+    rel_energy: Mapped[float | None] = mapped_column(Float)
+    attained: Mapped[bool | None] = mapped_column(Boolean)
+    stood: Mapped[bool | None] = mapped_column(Boolean)
+    fell: Mapped[bool | None] = mapped_column(Boolean)
+    wall_s: Mapped[float | None] = mapped_column(Float)
+    summary: Mapped[dict[str, Any] | None]
+    error: Mapped[str | None] = mapped_column(Text)
+
+    study: Mapped[Study] = relationship(back_populates="rollouts")
+    replay: Mapped[Replay | None] = relationship(
+        back_populates="rollout", cascade="all, delete-orphan", lazy="raise"
+    )
+
+
+class Replay(Base):
+    """Downsampled time series of one rollout, compressed (see services.store.replay)."""
+
+    __tablename__ = "replays"
+
+    rollout_id: Mapped[int] = mapped_column(
+        ForeignKey("rollouts.id", ondelete="CASCADE"), primary_key=True
+    )
+    encoding: Mapped[str] = mapped_column(String(16))
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+
+    rollout: Mapped[Rollout] = relationship(back_populates="replay")

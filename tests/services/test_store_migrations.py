@@ -1,0 +1,31 @@
+"""The migrations build the schema the models describe, on both backends."""
+
+from __future__ import annotations
+
+import pytest
+from alembic.autogenerate import compare_metadata
+from alembic.migration import MigrationContext
+from sqlalchemy import inspect
+
+from services.store.db import get_engine
+from services.store.migrate import upgrade
+from services.store.models import Base
+
+
+@pytest.mark.parametrize("backend", ["sqlite_url", "pg_url"])
+def test_upgrade_from_empty_matches_models(backend, request):
+    url = request.getfixturevalue(backend)
+    upgrade(url)
+    upgrade(url)  # a second start-up finds head and does nothing
+    with get_engine(url).connect() as connection:
+        context = MigrationContext.configure(connection, opts={"compare_type": True})
+        assert compare_metadata(context, Base.metadata) == []
+        assert context.get_current_revision() is not None
+        tables = set(inspect(connection).get_table_names())
+    assert {"sweeps", "studies", "rollouts", "replays", "alembic_version"} <= tables
+
+
+def test_sqlite_runs_in_wal_mode(sqlite_url):
+    upgrade(sqlite_url)
+    with get_engine(sqlite_url).connect() as connection:
+        assert connection.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
