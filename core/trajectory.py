@@ -20,7 +20,7 @@ GRID_STEP = 1e-3
 """Spacing (s) of the tabulated trajectory: the controller's period."""
 
 MIN_SEGMENT = 1e-9
-"""Consecutive waypoints closer than this (m) are merged: a spline needs distinct knots."""
+"""Consecutive waypoints closer than this (m) are merged: a null segment has no direction."""
 
 
 @dataclass(frozen=True, eq=False)
