@@ -1,0 +1,82 @@
+"""Contacts: the motion they hold (an equality on the contact frame) and their point forces.
+
+A foot is one rigid 6-D contact with forces at its 4 sole corners (TSID's layout): its motion
+is held by one 6-D equality, not by 4 x 3 point rows, which would be rank-deficient. A thigh
+resting on the bench is a single point held by a 3-D equality. Point forces live in linearised
+friction cones: an inscribed pyramid with `faces` faces, |f_t| <= (mu - margin) f_n.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from core.control.kinematics import LOCAL, WORLD_ALIGNED, Kinematics
+from core.robot.model import Frame, RobotModel
+
+
+class Contact:
+    """A rigid contact on `frame` with point forces at `points` (in the frame).
+
+    surface=True: the frame's full 6-D motion is held and forces are in the frame's axes, the
+    normal being its z axis (a sole flat on the floor). surface=False: only the point's linear
+    motion is held and forces are world-aligned, the normal being world z (a thigh on a bench).
+    """
+
+    def __init__(self, robot: RobotModel, name: str, frame: Frame, points, surface: bool,
+                 mu: float = 1.0, margin: float = 0.05, faces: int = 4, hold_gain: float = 10.0):
+        self.name = name
+        self.frame_id = robot.add_frame(frame)
+        self.points = np.atleast_2d(np.asarray(points, float))
+        self.surface = surface
+        self.active = True
+        self.hold_gain = hold_gain
+        self.n_hold = 6 if surface else 3
+        self.n_force = 3 * len(self.points)
+        # Wrench at the frame origin from the point forces: [f; p x f] per point.
+        self._wrench_map = np.zeros((6, self.n_force))
+        for k, p in enumerate(self.points):
+            self._wrench_map[:3, 3 * k:3 * k + 3] = np.eye(3)
+            self._wrench_map[3:, 3 * k:3 * k + 3] = _skew(p)
+        self.friction_rows = _friction_rows(len(self.points), mu - margin, faces)
+
+    def hold_rows(self, kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
+        """(J, -Jdot v - kd v): zero contact acceleration, with damping of any slip velocity."""
+        if self.surface:
+            jac = kin.jacobian(self.frame_id, LOCAL)
+            drift = kin.drift(self.frame_id, LOCAL).vector
+            vel = kin.velocity(self.frame_id, LOCAL).vector
+        else:
+            jac = kin.jacobian(self.frame_id, WORLD_ALIGNED)[:3]
+            drift = kin.drift(self.frame_id, WORLD_ALIGNED).linear
+            vel = kin.velocity(self.frame_id, WORLD_ALIGNED).linear
+        return jac, -drift - self.hold_gain * vel
+
+    def force_map(self, hold_jacobian: np.ndarray) -> np.ndarray:
+        """Generalised force per unit point force: J^T of the points (nv x n_force)."""
+        if self.surface:
+            return hold_jacobian.T @ self._wrench_map
+        return hold_jacobian.T
+
+    def world_forces(self, kin: Kinematics, forces: np.ndarray) -> np.ndarray:
+        """Point forces (n_points x 3) in world axes."""
+        f = forces.reshape(-1, 3)
+        if self.surface:
+            return f @ kin.placement(self.frame_id).rotation.T
+        return f
+
+
+def _skew(p: np.ndarray) -> np.ndarray:
+    return np.array([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
+
+
+def _friction_rows(n_points: int, mu: float, faces: int) -> np.ndarray:
+    """Rows D with D f <= 0: (cos a, sin a) . f_t - mu cos(pi / faces) f_n <= 0 per face."""
+    inscribed = mu * math.cos(math.pi / faces)
+    face = np.array([[math.cos(a), math.sin(a), -inscribed]
+                     for a in np.arange(faces) * 2 * math.pi / faces])
+    rows = np.zeros((faces * n_points, 3 * n_points))
+    for k in range(n_points):
+        rows[faces * k:faces * (k + 1), 3 * k:3 * k + 3] = face
+    return rows

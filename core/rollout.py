@@ -1,0 +1,87 @@
+"""A rollout: one simulated execution of a task set, recorded, with its costs (eq. 9-13).
+
+The recorder samples every `period` (10 ms, as the original) what the costs need (task
+positions and references, applied torques) and what a replay needs (base pose, joints).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from core.costs import CostBreakdown, TaskTrace, compatibility_cost
+
+SAMPLE_PERIOD = 0.01
+REPLAY_PERIOD = 0.04
+"""Replay frames every 40 ms (25 fps): a 10 s rollout stays well under 100 KB."""
+
+
+class Recorder:
+    def __init__(self, task_names: list[str], period: float = SAMPLE_PERIOD):
+        self.period = period
+        self.task_names = task_names
+        self.t: list[float] = []
+        self.x: dict[str, list] = {n: [] for n in task_names}
+        self.x_ref: dict[str, list] = {n: [] for n in task_names}
+        self.tau: list[np.ndarray] = []
+        self.q: list[np.ndarray] = []
+        self.extra: dict[str, list] = {}
+
+    def due(self, t: float) -> bool:
+        return not self.t or t >= self.t[-1] + self.period - 1e-9
+
+    def add(self, t, positions: dict, references: dict, tau, q, **extra) -> None:
+        self.t.append(t)
+        for name in self.task_names:
+            self.x[name].append(np.array(positions[name]))
+            self.x_ref[name].append(np.array(references[name]))
+        self.tau.append(np.array(tau))
+        self.q.append(np.array(q))
+        for key, value in extra.items():
+            self.extra.setdefault(key, []).append(np.array(value))
+
+    def series(self) -> dict[str, np.ndarray]:
+        out = {"t": np.array(self.t), "tau": np.array(self.tau), "q": np.array(self.q)}
+        for name in self.task_names:
+            out[f"{name}"] = np.array(self.x[name])
+            out[f"{name}_ref"] = np.array(self.x_ref[name])
+        out.update({k: np.array(v) for k, v in self.extra.items()})
+        return out
+
+
+@dataclass
+class Rollout:
+    """Result of one rollout. `cost` is None only if it failed before any sample."""
+
+    summary: dict
+    series: dict[str, np.ndarray] = field(repr=False)
+    cost: CostBreakdown | None
+    failed: bool = False
+    error: str | None = None
+    joint_names: tuple[str, ...] = ()
+    events: dict[str, float] = field(default_factory=dict)
+
+    def replay(self, period: float = REPLAY_PERIOD) -> dict:
+        """Downsampled series for 3-D replay and plots (float32 arrays, plus names)."""
+        t = self.series["t"]
+        if len(t) == 0:
+            return {"t": np.zeros(0, np.float32), "joint_names": list(self.joint_names)}
+        step = max(1, round(period / SAMPLE_PERIOD))
+        index = np.unique(np.r_[np.arange(0, len(t), step), len(t) - 1])
+        out = {key: np.asarray(value)[index].astype(np.float32)
+               for key, value in self.series.items() if key != "tau"}
+        out["joint_names"] = list(self.joint_names)
+        out["events"] = dict(self.events)
+        return out
+
+
+def costs_from_series(series: dict, goals: dict[str, np.ndarray],
+                      durations: dict[str, float]) -> CostBreakdown | None:
+    """Compatibility cost of the recorded cost tasks (None when nothing was recorded)."""
+    t = series["t"]
+    if len(t) < 2:
+        return None
+    traces = [TaskTrace(name, series[name], series[f"{name}_ref"], goals[name], durations[name])
+              for name in goals]
+    return compatibility_cost(t - t[0], traces, series["tau"])

@@ -1,0 +1,173 @@
+"""A scenario: a task set on the simulated robot, the decision variable theta and its bounds.
+
+`Scenario.run(theta)` plans the task trajectories for theta, simulates the whole-body
+controller at `control_rate` on 1 kHz physics (torques held between control ticks), records
+the rollout every 10 ms and scores it. Subclasses give the setup, the trajectories, the
+events (contact release) and the stop and success rules.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from core.control.controller import WholeBodyController
+from core.control.tasks import Task
+from core.robot.model import RobotModel
+from core.rollout import Recorder, Rollout, costs_from_series
+from core.sim.scene import TIMESTEP
+from core.sim.simulator import Simulator
+from core.trajectory import Trajectory
+
+CONTROL_RATES = (1000, 500, 250, 200, 100)
+DEFAULT_CONTROL_RATE = 100
+"""The original ran its controller at 100 Hz; the test scenarios behave there as at 1 kHz."""
+FALL_COM_ERROR = 0.10
+"""A CoM this far (m) from its reference has lost balance (falls are not subtle)."""
+MAX_QP_FAILURE_STREAK = 20
+
+
+@dataclass
+class Setup:
+    robot: RobotModel
+    sim: Simulator
+    controller: WholeBodyController
+    tasks: dict[str, Task]
+    q0: np.ndarray
+    allowed_contacts: frozenset[str]
+    """Bodies that may touch the environment; any other body touching it means a fall."""
+
+
+class Scenario:
+    name = "scenario"
+    cost_tasks: tuple[str, ...] = ()
+
+    def __init__(self, control_rate: int = DEFAULT_CONTROL_RATE):
+        if control_rate not in CONTROL_RATES:
+            raise ValueError(f"control_rate must be one of {CONTROL_RATES} Hz, got {control_rate}")
+        self.control_rate = control_rate
+        self._setup: Setup | None = None
+
+    # To be given by subclasses ----------------------------------------------------------------
+    lower: np.ndarray
+    upper: np.ndarray
+    theta0: np.ndarray
+
+    def build(self) -> Setup:
+        raise NotImplementedError
+
+    def trajectories(self, theta: np.ndarray, setup: Setup) -> dict[str, Trajectory]:
+        raise NotImplementedError
+
+    def time_limit(self, trajectories: dict[str, Trajectory]) -> float:
+        return 2.5 * max(tr.duration for tr in trajectories.values())
+
+    def on_tick(self, t: float, setup: Setup) -> None:
+        """Events at time t (contacts switched, forces applied)."""
+
+    def finished(self, t: float, setup: Setup, trajectories) -> bool:
+        """Success reached: the rollout stops early."""
+        return False
+
+    def summarise(self, series: dict, setup: Setup, trajectories, fell: bool) -> dict:
+        return {}
+
+    def default_budget(self, solver: str) -> int:
+        return {"bo": 50, "cmaes": 100}[solver]
+
+    # The loop ---------------------------------------------------------------------------------
+    @property
+    def setup(self) -> Setup:
+        if self._setup is None:
+            self._setup = self.build()
+        return self._setup
+
+    def check_theta(self, theta) -> np.ndarray:
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (3,) or not np.all(np.isfinite(theta)):
+            raise ValueError(f"theta must be three finite numbers, got {theta.tolist()}")
+        return theta
+
+    def run(self, theta) -> Rollout:
+        theta = self.check_theta(theta)
+        setup = self.setup
+        sim, ctrl, robot = setup.sim, setup.controller, setup.robot
+        trajectories = self.trajectories(theta, setup)
+        t_limit = self.time_limit(trajectories)
+        recorder = Recorder(list(self.cost_tasks))
+        steps = round(1.0 / (self.control_rate * TIMESTEP))
+        sim.reset(setup.q0)
+        self.reset_controller(setup)
+        fell, fall_time, error = False, None, None
+        failure_streak = 0
+        started = time.perf_counter()
+        ticks = 0
+        while True:
+            t = sim.time
+            q, v = sim.state()
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                error = f"simulation diverged at t={t:.3f} s"
+                break
+            self.on_tick(t, setup)
+            for name, traj in trajectories.items():
+                setup.tasks[name].set_reference(*traj.sample(t))
+            command = ctrl.compute(q, v)
+            ticks += 1
+            failure_streak = 0 if command.ok else failure_streak + 1
+            if recorder.due(t):
+                kin = ctrl.kin
+                positions = {n: setup.tasks[n].position(kin) for n in self.cost_tasks}
+                references = {n: setup.tasks[n].ref_pos.copy() for n in self.cost_tasks}
+                recorder.add(t, positions, references, command.tau, q)
+            if self.finished(t, setup, trajectories):
+                break
+            if _fallen(setup):
+                fell, fall_time = True, t
+                break
+            if failure_streak >= MAX_QP_FAILURE_STREAK:
+                error = f"QP failed {failure_streak} ticks in a row at t={t:.3f} s"
+                break
+            if t >= t_limit:
+                break
+            sim.step(command.tau, steps)
+        wall = time.perf_counter() - started
+        series = recorder.series()
+        goals = {name: trajectories[name].goal for name in self.cost_tasks}
+        durations = {name: trajectories[name].duration for name in self.cost_tasks}
+        cost = costs_from_series(series, goals, durations)
+        t_end = float(series["t"][-1]) if len(series["t"]) else 0.0
+        summary = {
+            "scenario": self.name,
+            "theta": theta.tolist(),
+            "fell": fell,
+            "fall_time": fall_time,
+            "t_end": t_end,
+            "t_limit": t_limit,
+            "qp_failures": ctrl.failures,
+            "control_ticks": ticks,
+            "control_rate": self.control_rate,
+            "wall_s": wall,
+            "rtf": t_end / wall if wall > 0 else math.inf,
+            "com_final": ctrl.kin.com().tolist(),
+            "error": error,
+        }
+        summary |= self.summarise(series, setup, trajectories, fell)
+        return Rollout(summary=summary, series=series, cost=cost, failed=error is not None,
+                       error=error, joint_names=robot.joint_names, events=self.events())
+
+    def reset_controller(self, setup: Setup) -> None:
+        setup.controller.reset()
+
+    def events(self) -> dict[str, float]:
+        return {}
+
+
+def _fallen(setup: Setup) -> bool:
+    """Lost balance: the CoM far from its reference, or a body that may not touch does."""
+    com = setup.tasks["com"]
+    if np.linalg.norm(com.position(setup.controller.kin) - com.ref_pos) > FALL_COM_ERROR:
+        return True
+    return bool(setup.sim.contact_bodies() - setup.allowed_contacts)

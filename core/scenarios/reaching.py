@@ -1,0 +1,175 @@
+"""Reaching while balancing (seed section 5.1): theta is the CoM goal.
+
+The right hand follows a straight line to the target; the CoM follows [start, theta]. The
+rollout stops when the hand point is within 3 cm of the target, or at 2.5 x the longest
+trajectory duration. Bounds: the polygon of support of the two feet in x and y, z in
+[0.38, 0.52] (the original's code; 0.30 was unstable).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from core.control.controller import WholeBodyController
+from core.control.tasks import CoMTask, FramePositionTask, PostureTask
+from core.robot.model import load_robot
+from core.scenarios.base import Scenario, Setup
+from core.scenarios.icub import (
+    FOOT_BODIES,
+    HAND_OFFSET,
+    arm_posture,
+    controlled,
+    foot_contacts,
+    locked_wrists,
+)
+from core.sim.scene import SOLE_CORNERS
+from core.sim.simulator import Simulator
+from core.trajectory import plan
+
+ARMS = (-0.52, 0.52, 0.0, 0.785, 0.0, 0.0, 0.698)
+ATTAIN_RADIUS = 0.03
+ORIGINAL_COM_GOAL = (0.015, -0.11, 0.51)
+"""The original code's CoM goal; the paper: "centre of the PoS at the current CoM height"."""
+Z_BOUNDS = (0.38, 0.52)
+GAINS = {  # task: (kp, weight, kd or None) from the reference page
+    "com": (50.0, 1.0, None),
+    "r_hand": (40.0, 1e-3, None),
+    "l_hand": (40.0, 1e-4, None),
+    "posture": (1.0, 1e-4, 2.0),
+    "torso": (1.0, 0.05, 2.0),
+}
+
+
+class Reaching(Scenario):
+    name = "reaching"
+    cost_tasks = ("com", "r_hand")
+
+    def __init__(self, target, com_goal=None, control_rate=None, v_max=0.1, a_max=0.1):
+        super().__init__(**({} if control_rate is None else {"control_rate": control_rate}))
+        self.target = _vector3(target, "target")
+        self.v_max, self.a_max = v_max, a_max
+        posture = self.posture()
+        robot = load_robot(locked_wrists(posture))
+        q0 = robot.standing_on_left_sole(controlled(posture, robot))
+        self._q0 = q0
+        self.lower, self.upper = self.support_bounds(robot, q0)
+        self.theta0 = (np.array(ORIGINAL_COM_GOAL) if com_goal is None
+                       else _vector3(com_goal, "com_goal"))
+
+    @staticmethod
+    def posture() -> dict[str, float]:
+        return arm_posture(ARMS)
+
+    @staticmethod
+    def support_bounds(robot, q0):
+        """x from the rearmost heel to the foremost toe, y between the outer sole edges."""
+        data = robot.model.createData()
+        pin.framesForwardKinematics(robot.model, data, q0)
+        soles = [data.oMf[robot.model.getFrameId(f"{s}_sole")].translation for s in "lr"]
+        x_lo, x_hi = SOLE_CORNERS[:, 0].min(), SOLE_CORNERS[:, 0].max()
+        y_pad = SOLE_CORNERS[:, 1].max()
+        lower = [min(s[0] for s in soles) + x_lo, soles[1][1] - y_pad, Z_BOUNDS[0]]
+        upper = [max(s[0] for s in soles) + x_hi, soles[0][1] + y_pad, Z_BOUNDS[1]]
+        return np.array(lower), np.array(upper)
+
+    def build(self) -> Setup:
+        robot = load_robot(locked_wrists(self.posture()))
+        hand = robot.frame("r_hand", HAND_OFFSET)
+        tasks = {
+            "com": CoMTask("com", *_gains("com")),
+            "r_hand": FramePositionTask(robot, hand, *_gains("r_hand"), name="r_hand"),
+            "l_hand": FramePositionTask(robot, robot.frame("l_hand", HAND_OFFSET),
+                                        *_gains("l_hand"), name="l_hand"),
+            "posture": PostureTask(robot, *_gains("posture")),
+            "torso": FramePositionTask(robot, robot.frame("chest"), *_gains("torso"),
+                                       axes=(0, 1), name="torso"),
+        }
+        ctrl = WholeBodyController(robot, list(tasks.values()), foot_contacts(robot))
+        ctrl.kin.update(self._q0, np.zeros(robot.nv))
+        for task in tasks.values():
+            task.set_reference(task.position(ctrl.kin))
+        self._start = {name: task.position(ctrl.kin) for name, task in tasks.items()}
+        sim = Simulator(robot)
+        return Setup(robot, sim, ctrl, tasks, self._q0, FOOT_BODIES)
+
+    def trajectories(self, theta, setup):
+        return {
+            "com": plan(np.vstack([self._start["com"], theta]), self.v_max, self.a_max),
+            "r_hand": plan(np.vstack([self._start["r_hand"], self.target]),
+                           self.v_max, self.a_max),
+        }
+
+    def reset_controller(self, setup):
+        super().reset_controller(setup)
+        for name, task in setup.tasks.items():
+            task.set_reference(self._start[name])
+
+    def hand_error(self, setup) -> float:
+        return float(np.linalg.norm(setup.tasks["r_hand"].position(setup.controller.kin)
+                                    - self.target))
+
+    def finished(self, t, setup, trajectories):
+        return self.hand_error(setup) <= ATTAIN_RADIUS
+
+    def summarise(self, series, setup, trajectories, fell):
+        error = self.hand_error(setup)
+        return {"target": self.target.tolist(), "attained": bool(error <= ATTAIN_RADIUS),
+                "hand_error_final": error}
+
+
+def classify(original_attained: bool, best_attained: bool) -> str:
+    """Seed section 5.1: reachable, possibly reachable (only the optimized attains), or not."""
+    if original_attained:
+        return "reachable"
+    return "possibly_reachable" if best_attained else "unreachable"
+
+
+def _gains(task):
+    kp, weight, kd = GAINS[task]
+    return weight, kp, kd
+
+
+def _vector3(value, field: str) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{field} must be three finite numbers, got {value!r}") from None
+    if array.shape != (3,) or not np.all(np.isfinite(array)):
+        raise ValueError(f"{field} must be three finite numbers, got {value!r}")
+    return array
+
+
+class Balance(Reaching):
+    """Stand still for `duration` seconds: every task holds its initial reference."""
+
+    name = "balance"
+
+    def __init__(self, duration: float = 10.0, control_rate=None):
+        if not (np.isfinite(duration) and 0 < duration <= 600):
+            raise ValueError(f"duration must be in (0, 600] s, got {duration}")
+        super().__init__(target=(0.0, 0.0, 0.0), control_rate=control_rate)
+        self.duration = float(duration)
+        robot = load_robot(locked_wrists(self.posture()))
+        self.theta0 = pin.centerOfMass(robot.model, robot.model.createData(), self._q0).copy()
+
+    def build(self):
+        setup = super().build()
+        self.target = self._start["r_hand"]
+        return setup
+
+    def trajectories(self, theta, setup):
+        hold = np.vstack([self._start["com"], self._start["com"]])
+        hand = np.vstack([self._start["r_hand"], self._start["r_hand"]])
+        return {"com": plan(hold), "r_hand": plan(hand)}
+
+    def time_limit(self, trajectories):
+        return self.duration
+
+    def finished(self, t, setup, trajectories):
+        return False
+
+    def summarise(self, series, setup, trajectories, fell):
+        com = series["com"]
+        drift = float(np.max(np.linalg.norm(com - com[0], axis=1))) if len(com) else 0.0
+        return {"com_drift_max": drift}
