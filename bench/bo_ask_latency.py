@@ -1,0 +1,50 @@
+"""Latency of one BO ask (GP fit + acquisition search) at 10, 25 and 50 observations.
+
+Run: .venv/bin/python bench/bo_ask_latency.py
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from core.solvers import make_solver
+
+# The reaching CoM box and original CoM goal.
+LOWER = np.array([-0.02, -0.16, 0.38])
+UPPER = np.array([0.06, 0.02, 0.52])
+X0 = np.array([0.015, -0.11, 0.51])
+OBSERVATIONS = (10, 25, 50)
+REPEATS = 20
+
+
+def bowl(theta: np.ndarray) -> float:
+    return float(np.sum(((theta - [0.03, -0.08, 0.43]) / (UPPER - LOWER)) ** 2))
+
+
+def latencies(n_observations: int, acquisition: str) -> np.ndarray:
+    """Seconds per ask, each from a different seed and set of observations."""
+    times = []
+    for seed in range(REPEATS):
+        rng = np.random.default_rng(seed)
+        thetas = LOWER + (UPPER - LOWER) * rng.random((n_observations, 3))
+        solver = make_solver("bo", LOWER, UPPER, X0, seed, acquisition=acquisition,
+                             history=[(theta, bowl(theta)) for theta in thetas])
+        start = time.perf_counter()
+        solver.ask()
+        times.append(time.perf_counter() - start)
+    return np.array(times)
+
+
+def main() -> None:
+    print(f"BO ask latency over {REPEATS} asks (ms)")
+    print(f"{'acquisition':>11} {'observations':>12} {'median':>8} {'p95':>8}")
+    for acquisition in ("LCB", "EI"):
+        for n in OBSERVATIONS:
+            ms = 1e3 * latencies(n, acquisition)
+            print(f"{acquisition:>11} {n:>12} {np.median(ms):8.1f} {np.percentile(ms, 95):8.1f}")
+
+
+if __name__ == "__main__":
+    main()

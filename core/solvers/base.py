@@ -1,0 +1,72 @@
+"""Ask/tell interface of the black-box solvers over a box (seed section 4.3).
+
+A solver's state is a function of its constructor arguments and of the (theta, cost) pairs it
+was told, in order: :meth:`Solver.replay` rebuilds it from a stored history, which is how a
+service resumes a study after a crash. ``ask`` is idempotent until the next ``tell``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+
+class Solver(ABC):
+    """Minimiser of a black-box cost over the box [lower, upper], started at x0."""
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, x0: np.ndarray, seed: int) -> None:
+        self.lower, self.upper, self.x0 = check_box(lower, upper, x0)
+        self.seed = int(seed)
+
+    @property
+    @abstractmethod
+    def batch_size(self) -> int:
+        """Number of candidates the solver naturally proposes at once."""
+
+    @abstractmethod
+    def ask(self, n: int | None = None) -> list[np.ndarray]:
+        """The next ``n`` candidates (default :attr:`batch_size`), in real units."""
+
+    @abstractmethod
+    def tell(self, thetas: Sequence[np.ndarray], costs: Sequence[float]) -> None:
+        """Report the costs of evaluated candidates."""
+
+    def replay(self, history: Iterable[tuple[np.ndarray, float]]) -> None:
+        """Tell past (theta, cost) pairs again, in order, in batches of :attr:`batch_size`."""
+        pairs = list(history)
+        for start in range(0, len(pairs), self.batch_size):
+            batch = pairs[start : start + self.batch_size]
+            self.tell([theta for theta, _ in batch], [cost for _, cost in batch])
+
+    def _checked(
+        self, thetas: Sequence[np.ndarray], costs: Sequence[float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(thetas (k, d), costs (k,)) after checking shapes, finiteness and the box."""
+        x = np.array(thetas, dtype=float).reshape(len(thetas), -1)
+        y = np.array(costs, dtype=float)
+        if x.shape[1] != self.lower.size or y.shape != (len(x),):
+            raise ValueError(f"need k thetas of size {self.lower.size} and k costs, got "
+                             f"thetas {x.shape} and costs {y.shape}")
+        if not np.isfinite(y).all():
+            raise ValueError(f"costs must be finite (penalise failures before telling), got {y}")
+        if ((x < self.lower) | (x > self.upper)).any():
+            raise ValueError(f"thetas outside the bounds: {x.tolist()}")
+        return x, y
+
+
+def check_box(lower, upper, x0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validated copies of the bounds and start point as (d,) float arrays."""
+    lower, upper, x0 = (np.array(v, dtype=float) for v in (lower, upper, x0))
+    if lower.ndim != 1 or lower.shape != upper.shape or lower.shape != x0.shape:
+        raise ValueError(f"lower, upper and x0 must be (d,) arrays of one size, got shapes "
+                         f"{lower.shape}, {upper.shape}, {x0.shape}")
+    if not (np.isfinite(lower).all() and np.isfinite(upper).all() and np.isfinite(x0).all()):
+        raise ValueError(f"bounds and x0 must be finite, got {lower}, {upper}, {x0}")
+    if (lower >= upper).any():
+        raise ValueError(f"lower must be < upper on every axis (a fixed axis is no decision "
+                         f"variable), got lower {lower}, upper {upper}")
+    if ((x0 < lower) | (x0 > upper)).any():
+        raise ValueError(f"x0 {x0} lies outside the bounds [{lower}, {upper}]")
+    return lower, upper, x0
