@@ -16,6 +16,9 @@ import numpy as np
 class Solver(ABC):
     """Minimiser of a black-box cost over the box [lower, upper], started at x0."""
 
+    learns_from_any_point: bool = True
+    """Whether ``tell`` accepts points it did not ask for, such as the original waypoint."""
+
     def __init__(self, lower: np.ndarray, upper: np.ndarray, x0: np.ndarray, seed: int) -> None:
         self.lower, self.upper, self.x0 = check_box(lower, upper, x0)
         self.seed = int(seed)

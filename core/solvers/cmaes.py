@@ -23,6 +23,8 @@ class CMAES(Solver):
     across numpy releases.
     """
 
+    learns_from_any_point = False
+
     def __init__(
         self,
         lower: np.ndarray,

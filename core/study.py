@@ -1,0 +1,295 @@
+"""Task compatibility optimization, Algorithm 1 of the seed (section 4.4), as a state machine.
+
+``TCOStudy`` holds no I/O: a driver asks it for candidates, evaluates them (one rollout each,
+serially with :func:`run_study` or spread over workers by a service) and tells it their j_c in
+any order. Evaluation 0 is the original waypoint; its j_c is the reference j_c' of eq. 13, and
+every later j_c reaches the solver as min(j_c / j_c', cost_cap), failures as cost_cap.
+
+Stop rule (eq. 14) for batches: when a batch completes, the solver is asked for the next one;
+if any of its candidates lies within psi of theta_best, the study has converged and that batch
+is not evaluated. With BO's batch of one this is eq. 14 applied to theta_new. Otherwise the
+study stops when the budget (evaluation count, the original included) is spent.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from core.solvers import CMAES, BayesianOptimization, Solver
+
+DEFAULT_BUDGETS: dict[type[Solver], int] = {BayesianOptimization: 50, CMAES: 100}
+"""Evaluations allowed by default, the original's, first rollout included."""
+
+THETA_MATCH = 1e-9
+"""Largest distance (m) between a stored and a re-asked theta when rebuilding a study."""
+
+RUNNING, CONVERGED, BUDGET, FAILED = "running", "converged", "budget", "failed"
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    """A theta to evaluate, with its 0-based evaluation index."""
+
+    index: int
+    theta: np.ndarray
+
+
+class Evaluation(NamedTuple):
+    """A told evaluation: ``cost`` is what the solver saw, ``j_c`` the raw cost (None: failed)."""
+
+    index: int
+    theta: np.ndarray
+    cost: float
+    j_c: float | None
+
+
+class TCOStudy:
+    """Algorithm 1 driven by events: :meth:`ask` for candidates, :meth:`tell` their j_c."""
+
+    def __init__(
+        self,
+        solver: Solver,
+        theta0: np.ndarray,
+        psi: float = 0.01,
+        budget: int | None = None,
+        cost_cap: float = 2.0,
+    ) -> None:
+        self.solver = solver
+        self.theta0 = np.array(theta0, dtype=float)
+        if self.theta0.shape != solver.lower.shape or not (
+            (solver.lower <= self.theta0) & (self.theta0 <= solver.upper)
+        ).all():
+            raise ValueError(f"theta0 {self.theta0} must lie in the solver's bounds "
+                             f"[{solver.lower}, {solver.upper}]")
+        if budget is None:
+            if type(solver) not in DEFAULT_BUDGETS:
+                raise ValueError(f"no default budget for {type(solver).__name__}: pass budget")
+            budget = DEFAULT_BUDGETS[type(solver)]
+        if budget < 1:
+            raise ValueError(f"budget must be >= 1, got {budget}")
+        if not psi > 0.0:
+            raise ValueError(f"psi must be > 0, got {psi}")
+        if not cost_cap >= 1.0:
+            raise ValueError(f"cost_cap must be >= 1 (a failure must not beat the original), "
+                             f"got {cost_cap}")
+        self.psi, self.budget, self.cost_cap = float(psi), int(budget), float(cost_cap)
+        self.reference: float | None = None
+        self.state = RUNNING
+        self.reason: str | None = None
+        self._evaluations: dict[int, Evaluation] = {}
+        self._batch: list[Candidate] = []
+        self._next: list[Candidate] | None = [Candidate(0, self.theta0)]
+        self._whole_batch = False  # whether the pending batch is a solver's whole batch
+
+    @classmethod
+    def rebuild(
+        cls,
+        solver: Solver,
+        theta0: np.ndarray,
+        history: Iterable[tuple[int, np.ndarray, float, float | None]],
+        **kwargs: Any,
+    ) -> TCOStudy:
+        """The study that was told ``history`` (its :attr:`history`, in any order).
+
+        ``solver`` must be fresh and made with the live one's arguments; ``kwargs`` are the
+        live study's. The rebuilt study re-asks every batch and checks each stored theta.
+        """
+        study = cls(solver, theta0, **kwargs)
+        stored = {int(index): (np.asarray(theta), j_c) for index, theta, _, j_c in history}
+        # Hand out only batches with told evaluations: a batch the live study had asked but
+        # heard nothing of comes out of the rebuilt one's next ask, identical.
+        while study._next and any(c.index in stored for c in study._next):
+            for candidate in study.ask():
+                if candidate.index not in stored:
+                    continue
+                theta, j_c = stored.pop(candidate.index)
+                if np.linalg.norm(theta - candidate.theta) > THETA_MATCH:
+                    raise ValueError(f"evaluation {candidate.index} was {theta.tolist()} but the "
+                                     f"rebuilt study asks {candidate.theta.tolist()}: not the "
+                                     "same solver, seed or options")
+                study.tell(candidate.index, j_c)
+        if stored:
+            raise ValueError(f"evaluations {sorted(stored)} are not asked by the rebuilt study")
+        return study
+
+    @property
+    def done(self) -> bool:
+        return self.state != RUNNING
+
+    @property
+    def n_evaluations(self) -> int:
+        """Evaluations told so far, the original included."""
+        return len(self._evaluations)
+
+    @property
+    def history(self) -> list[Evaluation]:
+        return [self._evaluations[i] for i in sorted(self._evaluations)]
+
+    def evaluation(self, index: int) -> Evaluation:
+        """The told evaluation ``index`` (KeyError if it was not told)."""
+        return self._evaluations[index]
+
+    @property
+    def pending(self) -> list[Candidate]:
+        """Candidates handed out by :meth:`ask` and not told yet."""
+        return [c for c in self._batch if c.index not in self._evaluations]
+
+    @property
+    def best(self) -> Evaluation | None:
+        """The successful evaluation of lowest cost (the earliest among equals)."""
+        ok = [e for e in self.history if e.j_c is not None]
+        return min(ok, key=lambda e: e.cost) if ok else None
+
+    @property
+    def best_index(self) -> int | None:
+        return None if self.best is None else self.best.index
+
+    @property
+    def best_theta(self) -> np.ndarray | None:
+        return None if self.best is None else self.best.theta
+
+    @property
+    def best_relative_cost(self) -> float | None:
+        return None if self.best is None else self.best.cost
+
+    def ask(self) -> list[Candidate]:
+        """The next batch to evaluate; [] while a batch is pending or once the study is done."""
+        if self.done or self.pending or self._next is None:
+            return []
+        self._batch, self._next = self._next, None
+        return list(self._batch)
+
+    def tell(
+        self, index: int, j_c: float | None, failed: bool = False, error: str | None = None
+    ) -> None:
+        """Report evaluation ``index``; j_c None, non-finite or ``failed`` means it failed.
+
+        A second report for the same index is ignored; an index never asked raises ValueError.
+        ``error`` explains a failure of the original rollout in :attr:`reason`.
+        """
+        if index in self._evaluations:
+            return
+        candidate = next((c for c in self._batch if c.index == index), None)
+        if candidate is None:
+            raise ValueError(f"evaluation {index} was never asked (pending: "
+                             f"{[c.index for c in self.pending]})")
+        ok = not failed and j_c is not None and bool(np.isfinite(j_c))
+        if index == 0 and not (ok and j_c > 0.0):
+            self._evaluations[0] = Evaluation(0, candidate.theta, self.cost_cap, None)
+            why = error or ("it failed" if not ok else f"j_c = {j_c} is not positive")
+            self._finish(FAILED, f"failed: original rollout ({why}), so the reference j_c' is "
+                         "undefined")
+            return
+        if index == 0:
+            self.reference = float(j_c)
+        if ok:
+            self._evaluations[index] = Evaluation(
+                index, candidate.theta, min(float(j_c) / self.reference, self.cost_cap), float(j_c)
+            )
+        else:
+            self._evaluations[index] = Evaluation(index, candidate.theta, self.cost_cap, None)
+        if not self.pending:
+            self._complete_batch()
+
+    def _complete_batch(self) -> None:
+        """Tell the solver the finished batch, then stop or prepare the next one (eq. 14)."""
+        done = [self._evaluations[c.index] for c in self._batch]
+        if self._whole_batch or (done[0].index == 0 and self.solver.learns_from_any_point):
+            self.solver.tell([e.theta for e in done], [e.cost for e in done])
+        left = self.budget - self.n_evaluations
+        if left <= 0:
+            self._finish(BUDGET, f"budget of {self.budget} evaluations spent")
+            return
+        asked = self.solver.ask()
+        batch = asked[:left]
+        gaps = [float(np.linalg.norm(theta - self.best_theta)) for theta in batch]
+        if min(gaps) <= self.psi:
+            self._finish(CONVERGED, f"||theta_new - theta_best|| = {min(gaps):.4g} m <= psi = "
+                         f"{self.psi:g} m after {self.n_evaluations} evaluations")
+            return
+        first = self.n_evaluations
+        self._next = [Candidate(first + k, theta) for k, theta in enumerate(batch)]
+        self._whole_batch = len(batch) == len(asked)
+
+    def _finish(self, state: str, reason: str) -> None:
+        self.state, self.reason = state, reason
+        self._next = None
+
+
+@dataclass(frozen=True, eq=False)
+class IterationRecord:
+    """One evaluation as run by :func:`run_study`, with the best result so far."""
+
+    index: int
+    theta: np.ndarray
+    j_c: float | None
+    relative_cost: float
+    best_index: int | None
+    best_relative_cost: float | None
+    error: str | None
+    payload: Any
+
+
+@dataclass(frozen=True, eq=False)
+class StudyResult:
+    """Outcome of :func:`run_study`; payloads of the original and best evaluations only."""
+
+    state: str
+    reason: str
+    best_index: int | None
+    best_theta: np.ndarray | None
+    best_relative_cost: float | None
+    reference: float | None
+    history: list[Evaluation]
+    errors: dict[int, str]
+    original_payload: Any
+    best_payload: Any
+
+
+def run_study(
+    study: TCOStudy,
+    evaluate: Callable[[np.ndarray], tuple[float | None, Any]],
+    on_iteration: Callable[[IterationRecord], None] | None = None,
+) -> StudyResult:
+    """Drive ``study`` to its end, evaluating candidates one after another.
+
+    ``evaluate(theta)`` returns (j_c or None, payload); an exception it raises is recorded as a
+    failed evaluation with its message. Pending candidates of a rebuilt study are run first.
+    """
+    errors: dict[int, str] = {}
+    payloads: dict[int, Any] = {}
+    while not study.done:
+        batch = study.pending or study.ask()
+        for candidate in batch:
+            error = None
+            try:
+                j_c, payload = evaluate(candidate.theta)
+            except Exception as exc:  # any failure of a rollout is a penalty, not a crash
+                j_c, payload, error = None, None, f"{type(exc).__name__}: {exc}"
+                errors[candidate.index] = error
+            study.tell(candidate.index, j_c, error=error)
+            told = study.evaluation(candidate.index)
+            best_index = study.best_index
+            payloads[candidate.index] = payload
+            payloads = {i: p for i, p in payloads.items() if i in (0, best_index)}
+            if on_iteration is not None:
+                on_iteration(IterationRecord(
+                    candidate.index, candidate.theta, told.j_c, told.cost,
+                    best_index, study.best_relative_cost, error, payload,
+                ))
+    return StudyResult(
+        state=study.state,
+        reason=study.reason or "",
+        best_index=study.best_index,
+        best_theta=study.best_theta,
+        best_relative_cost=study.best_relative_cost,
+        reference=study.reference,
+        history=study.history,
+        errors=errors,
+        original_payload=payloads.get(0),
+        best_payload=payloads.get(study.best_index),
+    )
