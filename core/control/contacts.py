@@ -21,18 +21,22 @@ class Contact:
 
     surface=True: the frame's full 6-D motion is held and forces are in the frame's axes, the
     normal being its z axis (a sole flat on the floor). surface=False: only the point's linear
-    motion is held and forces are world-aligned, the normal being world z (a thigh on a bench).
+    motion is held and forces are world-aligned, the normal being world z (a thigh on a bench);
+    `held_axes` picks the world axes held (two thighs on one pelvis are not independent
+    sideways: holding both y rows makes the equalities rank-deficient).
     """
 
     def __init__(self, robot: RobotModel, name: str, frame: Frame, points, surface: bool,
-                 mu: float = 1.0, margin: float = 0.05, faces: int = 4, hold_gain: float = 10.0):
+                 mu: float = 1.0, margin: float = 0.05, faces: int = 4, hold_gain: float = 10.0,
+                 held_axes: tuple[int, ...] = (0, 1, 2)):
         self.name = name
         self.frame_id = robot.add_frame(frame)
         self.points = np.atleast_2d(np.asarray(points, float))
         self.surface = surface
         self.active = True
         self.hold_gain = hold_gain
-        self.n_hold = 6 if surface else 3
+        self._held = slice(None) if surface else list(held_axes)
+        self.n_hold = 6 if surface else len(held_axes)
         self.n_force = 3 * len(self.points)
         # Wrench at the frame origin from the point forces: [f; p x f] per point.
         self._wrench_map = np.zeros((6, self.n_force))
@@ -51,13 +55,15 @@ class Contact:
             jac = kin.jacobian(self.frame_id, WORLD_ALIGNED)[:3]
             drift = kin.drift(self.frame_id, WORLD_ALIGNED).linear
             vel = kin.velocity(self.frame_id, WORLD_ALIGNED).linear
+            self._point_jacobian = jac
+            return jac[self._held], (-drift - self.hold_gain * vel)[self._held]
         return jac, -drift - self.hold_gain * vel
 
     def force_map(self, hold_jacobian: np.ndarray) -> np.ndarray:
         """Generalised force per unit point force: J^T of the points (nv x n_force)."""
         if self.surface:
             return hold_jacobian.T @ self._wrench_map
-        return hold_jacobian.T
+        return self._point_jacobian.T
 
     def world_forces(self, kin: Kinematics, forces: np.ndarray) -> np.ndarray:
         """Point forces (n_points x 3) in world axes."""

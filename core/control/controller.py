@@ -25,7 +25,7 @@ from core.control.tasks import Task
 from core.robot.model import RobotModel
 
 INF = 1e20
-REG_QDD, REG_FORCE = 1e-7, 1e-9
+REG_QDD, REG_FORCE = 1e-7, 1e-5
 LIMIT_HORIZON = 0.05
 """Look-ahead (s) over which joint position and velocity limits bound the acceleration."""
 SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
@@ -103,13 +103,19 @@ class WholeBodyController:
     # Tick ------------------------------------------------------------------------------------
     def compute(self, q: np.ndarray, v: np.ndarray) -> Command:
         """Torques for state (q, v); on a failed solve, the previous torques (and ok=False)."""
+        self.update(q, v)
+        self.build()
+        return self.solve()
+
+    # The three stages of a tick, public so that bench/control_tick.py can time each.
+    def update(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Rigid-body terms for (q, v); the QP is reallocated if the active contacts changed."""
         if self._layout != tuple(c.active for c in self.contacts):
             self._allocate()
         self.kin.update(q, v)
-        self._build()
-        return self._solve()
 
-    def _build(self) -> None:
+    def build(self) -> None:
+        """Write the QP matrices for the current tick in place."""
         kin, nv, nj = self.kin, self.robot.nv, self.robot.nj
         M, h = kin.M, kin.h
         for task, s, e in zip(self.tasks, self._slices[:-1], self._slices[1:], strict=True):
@@ -146,7 +152,8 @@ class WholeBodyController:
         hi = np.minimum(2 * (robot.upper - qj - vj * T) / T**2, (robot.velocity_limit - vj) / T)
         return np.minimum(lo, hi), np.maximum(lo, hi)
 
-    def _solve(self) -> Command:
+    def solve(self) -> Command:
+        """Solve the QP built for this tick and rebuild the torques."""
         qp, nv, nj = self.qp, self.robot.nv, self.robot.nj
         if not self._initialised:
             qp.init(self.H, self.g, self.A, self.b, self.C, self.l, self.u, self.l_box, self.u_box)

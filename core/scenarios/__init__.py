@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from core.scenarios.base import Scenario
 from core.scenarios.reaching import Balance, Reaching, classify
+from core.scenarios.standing import Standing
 
-SCENARIOS = {"reaching": Reaching, "balance": Balance}
+SCENARIOS = {"reaching": Reaching, "standing": Standing, "balance": Balance}
 
 
 def make_scenario(name: str, **params) -> Scenario:

@@ -72,6 +72,13 @@ class Scenario:
         """Success reached: the rollout stops early."""
         return False
 
+    def balance_lost(self, t: float, setup: Setup) -> bool:
+        """Fallen: the CoM far from its reference, or a body that may not touch does."""
+        com = setup.tasks["com"]
+        if np.linalg.norm(com.position(setup.controller.kin) - com.ref_pos) > FALL_COM_ERROR:
+            return True
+        return bool(setup.sim.contact_bodies() - setup.allowed_contacts)
+
     def summarise(self, series: dict, setup: Setup, trajectories, fell: bool) -> dict:
         return {}
 
@@ -124,7 +131,7 @@ class Scenario:
                 recorder.add(t, positions, references, command.tau, q)
             if self.finished(t, setup, trajectories):
                 break
-            if _fallen(setup):
+            if self.balance_lost(t, setup):
                 fell, fall_time = True, t
                 break
             if failure_streak >= MAX_QP_FAILURE_STREAK:
@@ -163,11 +170,3 @@ class Scenario:
 
     def events(self) -> dict[str, float]:
         return {}
-
-
-def _fallen(setup: Setup) -> bool:
-    """Lost balance: the CoM far from its reference, or a body that may not touch does."""
-    com = setup.tasks["com"]
-    if np.linalg.norm(com.position(setup.controller.kin) - com.ref_pos) > FALL_COM_ERROR:
-        return True
-    return bool(setup.sim.contact_bodies() - setup.allowed_contacts)

@@ -1,0 +1,225 @@
+"""Sit-to-stand (seed section 5.2): theta is the middle CoM waypoint.
+
+The robot sits on a bench, feet flat on the floor, one controller contact point under each
+thigh. The CoM follows [seated, theta, goal]; the thigh contacts leave the controller at
+2.0 s. Success: the CoM within 3 cm of the goal; a fall (the CoM 10 cm off its reference, or
+a body other than the feet and thighs touching) ends the rollout. Optional external support:
+a constant (3.7, 0, 3.7) N on each forearm (5.23 N, 45 deg up and forward) for the whole motion.
+
+The seat is made consistent before anything runs (the original posture tilts the soles and
+leaves one thigh above the bench): a small IK on the right leg flattens both soles on the
+floor and puts both thighs at one height; the bench top is then placed at the thigh boxes'
+bottom, 1 cm behind the seated CoM so the CoM sits well inside the seated support polygon.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pinocchio as pin
+from scipy.optimize import least_squares
+
+from core.control.contacts import Contact
+from core.control.controller import WholeBodyController
+from core.control.tasks import CoMTask, FrameOrientationTask, FramePositionTask, PostureTask
+from core.robot.model import RobotModel, load_robot
+from core.scenarios.base import Scenario, Setup
+from core.scenarios.icub import (
+    FOOT_BODIES,
+    HAND_OFFSET,
+    arm_posture,
+    controlled,
+    foot_contacts,
+    locked_wrists,
+)
+from core.scenarios.reaching import Z_BOUNDS, _vector3
+from core.sim.scene import SOLE_CORNERS, TIMESTEP, Bench, SeatBox
+from core.sim.simulator import Simulator
+from core.trajectory import plan
+
+LEG_JOINTS = ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")
+SEATED_LEGS = (1.5908, 0.2141, 0.0, -1.8176, -0.2142, 0.0)
+SEATED_ARMS = (-1.575, 0.2094, 1.3963, 0.2618, 0.0, 0.0, 0.0)
+SEATED_TORSO = {"torso_pitch": 0.0, "torso_roll": 0.0, "torso_yaw": -0.08}
+SEAT_BOX = ((-0.05, 0.0, -0.02), (0.005, 0.04, 0.08))
+"""Seat box on each upper leg (centre, half sizes) in its frame, where x points up and z back
+when seated: the underside of the thigh mesh (x = -0.055) from behind the hip to mid-thigh."""
+SEAT_BOTTOM = SEAT_BOX[0][0] - SEAT_BOX[1][0]
+BENCH_BEHIND_COM = 0.01
+RELEASE_TIME = 2.0
+STAND_RADIUS = 0.03
+RISE = 0.15
+HEIGHT_MARK = 0.5
+SUPPORT_FORCE = np.array([3.7, 0.0, 3.7])
+GAINS = {  # task: (kp, weight, kd or None) from the reference page
+    "com": (60.0, 1.0, None),
+    "r_hand": (20.0, 1e-3, None),
+    "l_hand": (20.0, 1e-3, None),
+    "posture": (5.0, 1e-4, 4.5),
+    "torso": (10.0, 0.002, None),
+}
+SETTLE_TIME, SETTLE_KP, SETTLE_KD = 0.5, 300.0, 10.0
+THIGH_BODIES = frozenset({"l_upper_leg", "r_upper_leg"})
+
+
+def seated_posture() -> dict[str, float]:
+    legs = {f"{s}_{j}": v for s in "lr" for j, v in zip(LEG_JOINTS, SEATED_LEGS, strict=True)}
+    return arm_posture(SEATED_ARMS) | SEATED_TORSO | legs
+
+
+@cache
+def seated_start() -> tuple[np.ndarray, float, float, tuple[np.ndarray, ...]]:
+    """(q0, bench x, bench top, thigh contact points in the upper-leg frames) of a seat."""
+    robot = _robot()
+    model, data = robot.model, robot.model.createData()
+    qj0 = np.clip(controlled(seated_posture(), robot), robot.lower, robot.upper)
+    free = [robot.joint_index(f"r_{j}") for j in ("hip_pitch", "knee", "ankle_pitch",
+                                                   "ankle_roll")]
+    seat = [robot.add_frame(robot.frame(f"{s}_upper_leg")) for s in "lr"]
+    data = model.createData()
+    r_sole = model.getFrameId("r_sole")
+
+    def configuration(x):
+        qj = qj0.copy()
+        qj[free] = x
+        return robot.standing_on_left_sole(qj)
+
+    def residual(x):
+        pin.framesForwardKinematics(model, data, configuration(x))
+        sole = data.oMf[r_sole]
+        heights = [(data.oMf[f].translation + SEAT_BOTTOM * data.oMf[f].rotation[:, 0])[2]
+                   for f in seat]
+        return np.r_[sole.rotation[:2, 2], sole.translation[2], heights[0] - heights[1]]
+
+    x = least_squares(residual, qj0[free], xtol=1e-12, ftol=1e-12).x
+    q0 = configuration(x)
+    pin.framesForwardKinematics(model, data, q0)
+    com = pin.centerOfMass(model, data, q0)
+    bench_x = com[0] - BENCH_BEHIND_COM
+    points = []
+    for f in seat:
+        placement = data.oMf[f]
+        along = placement.rotation[0, 2]  # world x per unit of the frame's z (the thigh axis)
+        dz = (bench_x - (placement.translation + SEAT_BOTTOM * placement.rotation[:, 0])[0]) / along
+        points.append(np.array([SEAT_BOTTOM, SEAT_BOX[0][1], dz]))
+    bench_top = float((data.oMf[seat[0]].translation
+                       + SEAT_BOTTOM * data.oMf[seat[0]].rotation[:, 0])[2])
+    return _settled(robot, q0, bench_x, bench_top), bench_x, bench_top, tuple(points)
+
+
+def _settled(robot: RobotModel, q0: np.ndarray, bench_x: float, bench_top: float) -> np.ndarray:
+    """Let the robot rest onto floor and bench under a stiff joint PD, so that every contact
+    the controller assumes is physically there when it takes over."""
+    sim = Simulator(robot, bench=Bench(bench_x, bench_top), seat_boxes=_seat_boxes())
+    sim.reset(q0)
+    for _ in range(round(SETTLE_TIME / TIMESTEP)):
+        q, v = sim.state()
+        sim.step(SETTLE_KP * (q0[7:] - q[7:]) - SETTLE_KD * v[6:])
+    q, _ = sim.state()
+    return q
+
+
+def _seat_boxes() -> tuple[SeatBox, ...]:
+    return tuple(SeatBox(f"{s}_upper_leg", *SEAT_BOX) for s in "lr")
+
+
+@cache
+def _robot() -> RobotModel:
+    return load_robot(locked_wrists(seated_posture()))
+
+
+class Standing(Scenario):
+    name = "standing"
+    cost_tasks = ("com",)
+
+    def __init__(self, support: bool = False, com_middle=None, control_rate=None,
+                 v_max=0.1, a_max=0.1):
+        super().__init__(**({} if control_rate is None else {"control_rate": control_rate}))
+        self.support = bool(support)
+        self.v_max, self.a_max = v_max, a_max
+        robot = _robot()
+        self._q0, self.bench_x, self.bench_top, self._thigh_points = seated_start()
+        data = robot.model.createData()
+        pin.framesForwardKinematics(robot.model, data, self._q0)
+        self.seated_com = pin.centerOfMass(robot.model, data, self._q0).copy()
+        self.goal = np.array([0.0, self.seated_com[1], self.seated_com[2] + RISE])
+        soles = [data.oMf[robot.model.getFrameId(f"{s}_sole")].translation for s in "lr"]
+        y_pad = SOLE_CORNERS[:, 1].max()
+        toe = max(s[0] for s in soles) + 0.08
+        self.lower = np.array([self.bench_x, soles[1][1] - y_pad, self.bench_top])
+        self.upper = np.array([toe, soles[0][1] + y_pad, Z_BOUNDS[1]])
+        self.theta0 = (self.seated_com.copy() if com_middle is None
+                       else _vector3(com_middle, "com_middle"))
+
+    def build(self) -> Setup:
+        robot = _robot()
+        tasks = {
+            "com": CoMTask("com", *_gains("com")),
+            "r_hand": FramePositionTask(robot, robot.frame("r_hand", HAND_OFFSET),
+                                        *_gains("r_hand"), name="r_hand"),
+            "l_hand": FramePositionTask(robot, robot.frame("l_hand", HAND_OFFSET),
+                                        *_gains("l_hand"), name="l_hand"),
+            "posture": PostureTask(robot, *_gains("posture")),
+            "torso": FrameOrientationTask(robot, robot.frame("chest"), *_gains("torso")),
+        }
+        thighs = [Contact(robot, f"{s}_thigh", robot.frame(f"{s}_upper_leg", p), [(0, 0, 0)],
+                          surface=False, held_axes=(0, 2)) for s, p in zip("lr", self._thigh_points, strict=True)]
+        self._thighs = thighs
+        ctrl = WholeBodyController(robot, list(tasks.values()), foot_contacts(robot) + thighs)
+        ctrl.kin.update(self._q0, np.zeros(robot.nv))
+        self._start = {name: task.position(ctrl.kin) for name, task in tasks.items()}
+        sim = Simulator(robot, bench=Bench(self.bench_x, self.bench_top),
+                        seat_boxes=_seat_boxes())
+        return Setup(robot, sim, ctrl, tasks, self._q0, FOOT_BODIES | THIGH_BODIES)
+
+    def trajectories(self, theta, setup):
+        waypoints = np.vstack([self._start["com"], theta, self.goal])
+        return {"com": plan(waypoints, self.v_max, self.a_max)}
+
+    def reset_controller(self, setup):
+        super().reset_controller(setup)
+        for name, task in setup.tasks.items():
+            task.set_reference(self._start[name])
+        for contact in self._thighs:
+            contact.active = True
+        force = SUPPORT_FORCE if self.support else np.zeros(3)
+        for side in "lr":
+            setup.sim.set_body_force(f"{side}_forearm", force)
+
+    def on_tick(self, t, setup):
+        if t >= RELEASE_TIME and self._thighs[0].active:
+            for contact in self._thighs:
+                contact.active = False
+
+    def balance_lost(self, t, setup):
+        """Seated, the CoM may lag its reference (the thighs are held); once they are released
+        the robot must follow on its feet alone."""
+        if t < RELEASE_TIME:
+            return bool(setup.sim.contact_bodies() - setup.allowed_contacts)
+        return super().balance_lost(t, setup)
+
+    def finished(self, t, setup, trajectories):
+        com = setup.tasks["com"].position(setup.controller.kin)
+        return bool(np.linalg.norm(com - self.goal) <= STAND_RADIUS)
+
+    def summarise(self, series, setup, trajectories, fell):
+        com = series["com"]
+        final = com[-1] if len(com) else self.seated_com
+        above = np.flatnonzero(com[:, 2] >= HEIGHT_MARK) if len(com) else []
+        return {
+            "stood": bool(not fell and np.linalg.norm(final - self.goal) <= STAND_RADIUS),
+            "support": self.support,
+            "goal": self.goal.tolist(),
+            "com_error_final": float(np.linalg.norm(final - self.goal)),
+            "time_to_height": float(series["t"][above[0]]) if len(above) else None,
+            "release_time": RELEASE_TIME,
+        }
+
+    def events(self):
+        return {"contact_release": RELEASE_TIME}
+
+
+def _gains(task):
+    kp, weight, kd = GAINS[task]
+    return weight, kp, kd
