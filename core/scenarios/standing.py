@@ -164,7 +164,8 @@ class Standing(Scenario):
             "torso": FrameOrientationTask(robot, robot.frame("chest"), *_gains("torso")),
         }
         thighs = [Contact(robot, f"{s}_thigh", robot.frame(f"{s}_upper_leg", p), [(0, 0, 0)],
-                          surface=False, held_axes=(0, 2)) for s, p in zip("lr", self._thigh_points, strict=True)]
+                          surface=False, held_axes=(0, 2))
+                  for s, p in zip("lr", self._thigh_points, strict=True)]
         self._thighs = thighs
         ctrl = WholeBodyController(robot, list(tasks.values()), foot_contacts(robot) + thighs)
         ctrl.kin.update(self._q0, np.zeros(robot.nv))
