@@ -59,7 +59,7 @@ class TCOStudy:
         cost_cap: float = 2.0,
     ) -> None:
         self.solver = solver
-        self.theta0 = np.array(theta0, dtype=float)
+        self.theta0 = _read_only(np.array(theta0, dtype=float))
         if self.theta0.shape != solver.lower.shape or not (
             (solver.lower <= self.theta0) & (self.theta0 <= solver.upper)
         ).all():
@@ -212,12 +212,18 @@ class TCOStudy:
                          f"{self.psi:g} m after {self.n_evaluations} evaluations")
             return
         first = self.n_evaluations
-        self._next = [Candidate(first + k, theta) for k, theta in enumerate(batch)]
+        self._next = [Candidate(first + k, _read_only(theta)) for k, theta in enumerate(batch)]
         self._whole_batch = len(batch) == len(asked)
 
     def _finish(self, state: str, reason: str) -> None:
         self.state, self.reason = state, reason
         self._next = None
+
+
+def _read_only(theta: np.ndarray) -> np.ndarray:
+    """Thetas are shared by candidates and the history: nobody may change them in place."""
+    theta.setflags(write=False)
+    return theta
 
 
 @dataclass(frozen=True, eq=False)
@@ -268,6 +274,7 @@ def run_study(
             error = None
             try:
                 j_c, payload = evaluate(candidate.theta)
+                j_c = None if j_c is None else float(j_c)
             except Exception as exc:  # any failure of a rollout is a penalty, not a crash
                 j_c, payload, error = None, None, f"{type(exc).__name__}: {exc}"
                 errors[candidate.index] = error

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from core.solvers import make_solver
-from core.study import Candidate, TCOStudy, run_study
+from core.study import TCOStudy, run_study
 
 LOWER = np.array([-0.02, -0.16, 0.38])
 UPPER = np.array([0.06, 0.02, 0.52])
@@ -90,6 +90,8 @@ def test_relative_cost_is_capped_and_failures_get_the_penalty():
 
 def test_failing_rollouts_and_exceptions_are_penalised_in_run_study():
     def flaky(theta):
+        if theta[2] < 0.4:
+            return "not a number", None
         if theta[0] > 0.04:
             raise RuntimeError("QP infeasible")
         if theta[1] > -0.02:
@@ -100,7 +102,10 @@ def test_failing_rollouts_and_exceptions_are_penalised_in_run_study():
     result = run_study(study("cmaes", budget=30, psi=1e-9), flaky, records.append)
     assert [r.index for r in records] == list(range(30))
     raised = [r for r in records if r.error is not None]
-    assert raised and all(r.error == "RuntimeError: QP infeasible" for r in raised)
+    assert {r.error for r in raised} == {
+        "RuntimeError: QP infeasible",
+        "ValueError: could not convert string to float: 'not a number'",
+    }
     assert result.errors == {r.index: r.error for r in raised}
     failed = [r for r in records if r.j_c is None]
     assert len(failed) > len(raised)
@@ -266,6 +271,10 @@ def test_theta0_outside_the_box_is_rejected():
         TCOStudy(make_solver("bo", LOWER, UPPER, THETA0, 0), UPPER + 0.1)
 
 
-def test_candidate_is_a_plain_record():
-    c = Candidate(3, THETA0)
-    assert (c.index, c.theta is THETA0) == (3, True)
+def test_asked_thetas_cannot_be_changed_in_place():
+    s = study("cmaes")
+    (original,) = s.ask()
+    s.tell(0, 2.0)
+    for candidate in (original, *s.ask()):
+        with pytest.raises(ValueError, match="read-only"):
+            candidate.theta[0] = 0.0
