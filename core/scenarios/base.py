@@ -2,7 +2,8 @@
 
 `Scenario.run(theta)` plans the task trajectories for theta, simulates the whole-body
 controller at `control_rate` on 1 kHz physics (torques held between control ticks), records
-the rollout every 10 ms and scores it. Subclasses give the setup, the trajectories, the
+the rollout every 10 ms and scores it. A fall is recorded but the rollout runs on to the time
+limit, so that its costs see the tasks left unachieved. Subclasses give the setup, the trajectories, the
 events (contact release) and the stop and success rules.
 """
 
@@ -108,7 +109,7 @@ class Scenario:
         steps = round(1.0 / (self.control_rate * TIMESTEP))
         sim.reset(setup.q0)
         self.reset_controller(setup)
-        fell, fall_time, error = False, None, None
+        fell, fall_time, error, stop = False, None, None, "time limit"
         failure_streak = 0
         started = time.perf_counter()
         ticks = 0
@@ -116,7 +117,7 @@ class Scenario:
             t = sim.time
             q, v = sim.state()
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-                error = f"simulation diverged at t={t:.3f} s"
+                error = stop = f"simulation diverged at t={t:.3f} s"
                 break
             self.on_tick(t, setup)
             for name, traj in trajectories.items():
@@ -130,12 +131,13 @@ class Scenario:
                 references = {n: setup.tasks[n].ref_pos.copy() for n in self.cost_tasks}
                 recorder.add(t, positions, references, command.tau, q)
             if self.finished(t, setup, trajectories):
+                stop = "success"
                 break
-            if self.balance_lost(t, setup):
-                fell, fall_time = True, t
-                break
+            if not fell and self.balance_lost(t, setup):
+                fell, fall_time = True, t  # simulated on to the time limit: the costs
+                # then see the tasks left unachieved, as in the original's rollouts
             if failure_streak >= MAX_QP_FAILURE_STREAK:
-                error = f"QP failed {failure_streak} ticks in a row at t={t:.3f} s"
+                stop = f"QP failed {failure_streak} ticks in a row at t={t:.3f} s"
                 break
             if t >= t_limit:
                 break
@@ -159,10 +161,12 @@ class Scenario:
             "wall_s": wall,
             "rtf": t_end / wall if wall > 0 else math.inf,
             "com_final": ctrl.kin.com().tolist(),
+            "stop_reason": stop,
             "error": error,
         }
         summary |= self.summarise(series, setup, trajectories, fell)
-        return Rollout(summary=summary, series=series, cost=cost, failed=error is not None,
+        failed = error is not None or cost is None
+        return Rollout(summary=summary, series=series, cost=cost, failed=failed,
                        error=error, joint_names=robot.joint_names, events=self.events())
 
     def reset_controller(self, setup: Setup) -> None:
