@@ -25,7 +25,7 @@ from core.control.tasks import Task
 from core.robot.model import RobotModel
 
 INF = 1e20
-REG_QDD, REG_FORCE = 1e-7, 1e-5
+REG_QDD, REG_FORCE = 1e-7, 1e-9
 LIMIT_HORIZON = 0.05
 """Look-ahead (s) over which joint position and velocity limits bound the acceleration."""
 SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED

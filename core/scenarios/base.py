@@ -3,8 +3,8 @@
 `Scenario.run(theta)` plans the task trajectories for theta, simulates the whole-body
 controller at `control_rate` on 1 kHz physics (torques held between control ticks), records
 the rollout every 10 ms and scores it. A fall is recorded but the rollout runs on to the time
-limit, so that its costs see the tasks left unachieved. Subclasses give the setup, the trajectories, the
-events (contact release) and the stop and success rules.
+limit, so that its costs see the tasks left unachieved. Subclasses give the setup, the
+trajectories, the events (contact release) and the stop and success rules.
 """
 
 from __future__ import annotations
