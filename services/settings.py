@@ -39,6 +39,8 @@ class Settings(BaseSettings):
     lease_timeout_s: float = Field(default=30.0, gt=0)
     reaper_interval_s: float = Field(default=10.0, gt=0)
     max_attempts: int = Field(default=3, ge=1)
+    # A study whose last max_failures rollouts all failed ends failed.
+    max_failures: int = Field(default=10, ge=1)
     # Queued rows older than this while the broker queue is empty lost their message.
     requeue_after_s: float = Field(default=30.0, gt=0)
 

@@ -58,15 +58,17 @@ def get_engine(url: str) -> Engine:
     return _engines[key]
 
 
-@contextmanager
-def session_scope(url: str, *, write: bool = False) -> Iterator[Session]:
-    """A session in one transaction, committed on success and rolled back on error.
-
-    `write=True` marks a transaction that will write (BEGIN IMMEDIATE on SQLite).
-    """
+def new_session(url: str, *, write: bool = False) -> Session:
+    """A session on `url`; `write=True` marks one that will write (BEGIN IMMEDIATE on SQLite)."""
     engine = get_engine(url)
     bind = engine.execution_options(write=True) if write else engine
-    with Session(bind=bind, expire_on_commit=False) as session, session.begin():
+    return Session(bind=bind, expire_on_commit=False)
+
+
+@contextmanager
+def session_scope(url: str, *, write: bool = False) -> Iterator[Session]:
+    """A session in one transaction, committed on success and rolled back on error."""
+    with new_session(url, write=write) as session, session.begin():
         yield session
 
 

@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
+from fastapi.testclient import TestClient
 
+from services.api.app import create_app
+from services.settings import Settings
+from services.store.db import session_scope
 from services.store.migrate import upgrade
+from services.store.models import Rollout, Study
+from services.store.replay import encode
+from services.store.rollouts import RolloutResult, add_candidates, record
 from services.store.scratch import scratch_database
+
+TOKEN = "test-token"
 
 
 @pytest.fixture
@@ -30,3 +40,41 @@ def db_url(request, tmp_path):
         with scratch_database("test") as url:
             upgrade(url)
             yield url
+
+
+@pytest.fixture
+def api(db_url, tmp_path):
+    """The API on a fresh database with a filesystem broker and no worker."""
+    settings = Settings(data_dir=tmp_path / "data", database_url=db_url, api_token=TOKEN)
+    app = create_app(settings)
+    with TestClient(app, headers={"Authorization": f"Bearer {TOKEN}"}) as client:
+        client.app_settings = settings
+        yield client
+
+
+def add_finished_rollouts(url: str, study_id: int, n: int = 3) -> list[int]:
+    """Store n done rollouts (costs, summary, replay) as a worker would, for read tests."""
+    with session_scope(url, write=True) as session:
+        study = session.get(Study, study_id)
+        ids = add_candidates(session, study, [(i, [0.01 * i, -0.1, 0.5]) for i in range(n)])
+        for i, rollout_id in enumerate(ids):
+            rollout = session.get(Rollout, rollout_id)
+            replay = encode({"t": np.linspace(0, 1, 50), "com": np.zeros((50, 3)), "frames": ["a"]})
+            result = RolloutResult(
+                failed=False,
+                cost={
+                    "tracking": {"com": 0.1, "hand": 0.2},
+                    "goal": {"com": 0.3, "hand": 0.4},
+                    "energy": 0.5,
+                    "t_end": 2.0,
+                    "j_c": 1.0 - 0.1 * i,
+                },
+                attained=i > 0,
+                wall_s=0.7,
+                summary={"attained": i > 0},
+                replay=replay,
+            )
+            relative = {"total": 1.0 - 0.1 * i, "tracking": 1.0, "goal": 1.0, "energy": 1.0}
+            record(session, rollout, result, relative)
+        study.best_index = n - 1
+    return ids

@@ -1,0 +1,44 @@
+"""The FastAPI application: routers, token check, OpenAPI at /docs."""
+
+from __future__ import annotations
+
+from fastapi import FastAPI
+from fastapi.exceptions import RequestValidationError
+
+from services.api.auth import BearerAuth, document_security
+from services.api.errors import validation_error
+from services.api.routes import health, rollouts, studies, sweeps
+from services.settings import Settings, get_settings
+from services.worker.config import make_celery
+from services.worker.dispatch import Dispatcher
+
+DESCRIPTION = """Task compatibility optimization as a service: submit studies and sweeps,
+workers run their rollouts, results land in the database.
+
+Every endpoint but `/health` needs `Authorization: Bearer <token>` (TCOPT_API_TOKEN; `tcopt up`
+writes one to the data folder). Caps: budget <= 200 evaluations, <= 200 targets per sweep,
+BO batch <= 16, coordinates within +-5 m, pages of <= 500 items."""
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+    token = settings.read_token()
+    if not token:
+        raise RuntimeError(
+            f"no API token: set TCOPT_API_TOKEN or write one to {settings.token_file}"
+        )
+    app = FastAPI(title="tcopt", version="0.1.0", description=DESCRIPTION)
+    app.state.settings = settings
+    app.state.dispatcher = Dispatcher(make_celery(settings))
+    for module in (health, studies, rollouts, sweeps):
+        app.include_router(module.router)
+    app.add_middleware(BearerAuth, token=token)
+    app.add_exception_handler(RequestValidationError, validation_error)
+
+    def openapi() -> dict:
+        if app.openapi_schema is None:
+            app.openapi_schema = document_security(FastAPI.openapi(app))
+        return app.openapi_schema
+
+    app.openapi = openapi
+    return app

@@ -1,0 +1,91 @@
+"""Studies: submit, list, inspect, cancel, and their rollouts."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, HTTPException, Query, status
+from sqlalchemy import func, select
+
+from services.api.deps import DispatcherDep, ReadSession, WriteSession
+from services.api.routes.params import Id, Limit, Offset
+from services.api.schemas import (
+    MAX_ID,
+    RolloutOut,
+    RolloutPage,
+    StudyCreate,
+    StudyOut,
+    StudyPage,
+)
+from services.api.submit import study_fields
+from services.api.views import studies_out
+from services.store.models import Rollout, Study
+from services.store.studies import cancel_study, create_study, list_studies, lock_study
+
+router = APIRouter(prefix="/studies", tags=["studies"])
+
+StudyState = Literal["queued", "running", "done", "failed", "cancelled"]
+
+
+def _get(session, study_id: int) -> Study:
+    study = session.get(Study, study_id)
+    if study is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no study {study_id}")
+    return study
+
+
+@router.post("", response_model=StudyOut, status_code=status.HTTP_201_CREATED)
+def submit_study(request: StudyCreate, session: WriteSession, dispatch: DispatcherDep) -> StudyOut:
+    """Create a study; a worker starts it (first rollout: the original waypoint)."""
+    study = create_study(session, **study_fields(request))
+    session.commit()
+    dispatch.studies([study.id])
+    return studies_out(session, [study])[0]
+
+
+@router.get("", response_model=StudyPage)
+def get_studies(
+    session: ReadSession,
+    sweep_id: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
+    state: StudyState | None = None,
+    limit: Limit = 50,
+    offset: Offset = 0,
+) -> StudyPage:
+    """Studies, newest first."""
+    studies, total = list_studies(
+        session, sweep_id=sweep_id, state=state, limit=limit, offset=offset
+    )
+    return StudyPage(items=studies_out(session, studies), total=total, limit=limit, offset=offset)
+
+
+@router.get("/{study_id}", response_model=StudyOut)
+def get_study(study_id: Id, session: ReadSession) -> StudyOut:
+    """State, progress, best theta and costs, and (reaching) the case of the target."""
+    return studies_out(session, [_get(session, study_id)])[0]
+
+
+@router.get("/{study_id}/rollouts", response_model=RolloutPage)
+def get_rollouts(
+    study_id: Id, session: ReadSession, limit: Limit = 100, offset: Offset = 0
+) -> RolloutPage:
+    """The study's rollouts in evaluation order (index)."""
+    _get(session, study_id)
+    where = Rollout.study_id == study_id
+    total = session.scalar(select(func.count(Rollout.id)).where(where)) or 0
+    rows = session.scalars(
+        select(Rollout).where(where).order_by(Rollout.index).limit(limit).offset(offset)
+    )
+    items = [RolloutOut.model_validate(r) for r in rows]
+    return RolloutPage(items=items, total=total, limit=limit, offset=offset)
+
+
+@router.post("/{study_id}/cancel", response_model=StudyOut)
+def cancel(study_id: Id, session: WriteSession) -> StudyOut:
+    """Stop the study: no new rollouts; 409 if it already finished."""
+    study = lock_study(session, study_id)
+    if study is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no study {study_id}")
+    if not cancel_study(session, study):
+        raise HTTPException(status.HTTP_409_CONFLICT, f"study {study_id} is {study.state}")
+    session.commit()
+    return studies_out(session, [study])[0]

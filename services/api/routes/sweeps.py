@@ -1,0 +1,92 @@
+"""Sweeps: one reaching study per target and solver, summarised as in the seed's Fig. 4."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from typing import Literal
+
+from fastapi import APIRouter, HTTPException, Response, status
+from sqlalchemy import select
+
+from services.api.deps import DispatcherDep, ReadSession, WriteSession
+from services.api.routes.params import Id
+from services.api.schemas import SweepCreate, SweepOut
+from services.api.submit import create_sweep_with_studies
+from services.store.models import Study, Sweep
+from services.store.studies import cancel_study, lock_study
+from services.store.sweeps import study_table, summarize
+
+router = APIRouter(prefix="/sweeps", tags=["sweeps"])
+
+
+def _get(session, sweep_id: int) -> Sweep:
+    sweep = session.get(Sweep, sweep_id)
+    if sweep is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no sweep {sweep_id}")
+    return sweep
+
+
+def _out(sweep: Sweep, rows: list[dict]) -> SweepOut:
+    summary = summarize(rows, sweep.solvers)
+    return SweepOut(
+        id=sweep.id,
+        name=sweep.name,
+        scenario=sweep.scenario,
+        solvers=sweep.solvers,
+        targets=sweep.targets,
+        created_at=sweep.created_at,
+        state=summary["state"],
+        progress=summary["progress"],
+        solver_stats=summary["solvers"],
+        study_ids=[row["study_id"] for row in rows],
+    )
+
+
+@router.post("", response_model=SweepOut, status_code=status.HTTP_201_CREATED)
+def submit_sweep(request: SweepCreate, session: WriteSession, dispatch: DispatcherDep) -> SweepOut:
+    sweep, studies = create_sweep_with_studies(session, request)
+    session.commit()
+    dispatch.studies([s.id for s in studies])
+    return _out(sweep, study_table(session, sweep.id))
+
+
+@router.get("/{sweep_id}", response_model=SweepOut)
+def get_sweep(sweep_id: Id, session: ReadSession) -> SweepOut:
+    """Progress, and per solver and case the counts, mean relative costs and evaluations."""
+    sweep = _get(session, sweep_id)
+    return _out(sweep, study_table(session, sweep_id))
+
+
+@router.get("/{sweep_id}/export")
+def export_sweep(
+    sweep_id: Id, session: ReadSession, format: Literal["csv", "json"] = "csv"
+) -> Response:
+    """One row per study: target, solver, state, case, evaluations, best theta and costs."""
+    _get(session, sweep_id)
+    rows = study_table(session, sweep_id)
+    if format == "json":
+        return Response(json.dumps(rows), media_type="application/json")
+    buffer = io.StringIO()
+    columns = list(rows[0]) if rows else ["study_id"]
+    writer = csv.DictWriter(buffer, fieldnames=columns)
+    writer.writeheader()
+    for row in rows:
+        writer.writerow(row | {"best_theta": " ".join(map(str, row["best_theta"] or []))})
+    return Response(
+        buffer.getvalue(),
+        media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="sweep-{sweep_id}.csv"'},
+    )
+
+
+@router.post("/{sweep_id}/cancel", response_model=SweepOut)
+def cancel_sweep(sweep_id: Id, session: WriteSession) -> SweepOut:
+    """Cancel every study of the sweep that has not finished."""
+    sweep = _get(session, sweep_id)
+    ids = session.scalars(select(Study.id).where(Study.sweep_id == sweep_id)).all()
+    for study_id in ids:
+        cancel_study(session, lock_study(session, study_id))
+    session.commit()
+    return _out(sweep, study_table(session, sweep_id))

@@ -1,0 +1,279 @@
+"""Request and response bodies of the REST API, with the documented caps.
+
+A request that breaks a rule gets a 422 whose `loc` names the field. Caps keep one request
+from flooding the workers: at most MAX_BUDGET evaluations per study, MAX_SWEEP_TARGETS
+targets per sweep, MAX_BATCH BO candidates per batch, coordinates within MAX_COORD metres.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_validator,
+)
+
+MAX_BUDGET = 200
+MAX_SWEEP_TARGETS = 200
+MAX_BATCH = 16
+MAX_COORD = 5.0
+MAX_PAGE = 500
+MAX_OPTIONS = 20
+MAX_ID = 2**31 - 1  # database integer keys
+
+
+def _no_nul(value: str) -> str:
+    if "\x00" in value:
+        raise ValueError("text must not contain NUL characters")
+    return value
+
+
+Scenario = Literal["reaching", "standing"]
+Solver = Literal["bo", "cmaes"]
+Controller = Literal["weighted_qp", "momentum"]
+Coordinate = Annotated[float, Field(ge=-MAX_COORD, le=MAX_COORD, allow_inf_nan=False)]
+Vector3 = Annotated[list[Coordinate], Field(min_length=3, max_length=3)]
+Text = Annotated[str, AfterValidator(_no_nul)]
+Name = Annotated[Text, Field(min_length=1, max_length=200)]
+Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
+Budget = Annotated[int, Field(ge=1, le=MAX_BUDGET)]
+OptionValue = (
+    bool
+    | Annotated[int, Field(ge=-(2**53), le=2**53)]
+    | Annotated[float, Field(allow_inf_nan=False)]
+    | Annotated[Text, Field(max_length=200)]
+)
+OptionKey = Annotated[Text, Field(min_length=1, max_length=64)]
+RESERVED_OPTIONS = frozenset({"target", "com_goal", "support", "controller"})
+
+
+def _unreserved(options: dict) -> dict:
+    reserved = RESERVED_OPTIONS & set(options)
+    if reserved:
+        raise ValueError(f"{sorted(reserved)} are fields of the request, not options")
+    return options
+
+
+Options = Annotated[
+    dict[OptionKey, OptionValue],
+    Field(
+        max_length=MAX_OPTIONS,
+        description="Extra keyword arguments of the scenario (reaching: control_rate, v_max, "
+        "a_max); checked by the scenario when the study starts, which fails with the reason.",
+    ),
+    AfterValidator(_unreserved),
+]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Bounds(Strict):
+    """Box of theta (metres, left-sole frame); defaults to the scenario's own box."""
+
+    lower: Vector3
+    upper: Vector3
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Bounds:
+        for axis, lo, hi in zip("xyz", self.lower, self.upper, strict=True):
+            if lo >= hi:
+                raise ValueError(f"lower must be < upper on {axis} ({lo} >= {hi})")
+        return self
+
+
+class StudyCommon(Strict):
+    """Fields shared by both scenarios and by sweeps."""
+
+    solver: Solver
+    name: Name | None = None
+    seed: Seed = 0
+    budget: Budget | None = Field(
+        default=None, description="Maximum evaluations (default: the scenario's, per solver)."
+    )
+    bounds: Bounds | None = None
+    controller: Controller = "weighted_qp"
+    batch_size: Annotated[int, Field(ge=1, le=MAX_BATCH)] | None = Field(
+        default=None, description="BO only: candidates asked per batch (default 1)."
+    )
+    options: Options = Field(default_factory=dict)
+
+    @field_validator("batch_size")
+    @classmethod
+    def _bo_only(cls, value, info):
+        if value is not None and value > 1 and info.data.get("solver") == "cmaes":
+            raise ValueError("batch_size applies to bo only (cmaes asks a whole generation)")
+        return value
+
+
+class ReachingStudy(StudyCommon):
+    scenario: Literal["reaching"]
+    target: Vector3 = Field(description="Right-hand target (m, left-sole frame).")
+    com_goal: Vector3 | None = Field(default=None, description="Original CoM goal waypoint.")
+
+
+class StandingStudy(StudyCommon):
+    scenario: Literal["standing"]
+    support: bool = Field(default=False, description="External support on the forearms.")
+
+
+StudyCreate = Annotated[ReachingStudy | StandingStudy, Field(discriminator="scenario")]
+
+
+class RandomTargets(Strict):
+    random: Annotated[int, Field(ge=1, le=MAX_SWEEP_TARGETS)]
+    seed: Seed = 0
+
+
+class SweepCreate(Strict):
+    """One reaching study per target and solver."""
+
+    scenario: Literal["reaching"] = "reaching"
+    name: Name | None = None
+    targets: (
+        Literal["original"]
+        | RandomTargets
+        | Annotated[list[Vector3], Field(min_length=1, max_length=MAX_SWEEP_TARGETS)]
+    ) = Field(description='"original" (the seed\'s 100), {"random": N, "seed": S}, or a list.')
+    solvers: Annotated[list[Solver], Field(min_length=1, max_length=2)] = ["bo", "cmaes"]
+    seed: Seed = 0
+    budget: Budget | None = None
+    bounds: Bounds | None = None
+    controller: Controller = "weighted_qp"
+    batch_size: Annotated[int, Field(ge=1, le=MAX_BATCH)] | None = None
+    options: Options = Field(default_factory=dict)
+
+    @field_validator("solvers")
+    @classmethod
+    def _unique(cls, value: list[str]) -> list[str]:
+        if len(set(value)) != len(value):
+            raise ValueError("solvers repeat")
+        return value
+
+
+class Page(BaseModel):
+    total: int
+    limit: int
+    offset: int
+
+
+class ProgressOut(BaseModel):
+    evaluations: int
+    budget: int | None
+    done: int
+    failed: int
+    queued: int
+    running: int
+
+
+class Relative(BaseModel):
+    total: float | None
+    tracking: float | None
+    goal: float | None
+    energy: float | None
+
+
+class BestOut(BaseModel):
+    index: int
+    rollout_id: int
+    theta: list[float]
+    j_c: float | None
+    relative: Relative
+    attained: bool | None
+    stood: bool | None
+
+
+class StudyOut(BaseModel):
+    id: int
+    name: str
+    sweep_id: int | None
+    scenario: str
+    solver: str
+    params: dict[str, Any]
+    solver_options: dict[str, Any]
+    seed: int
+    state: str
+    reason: str | None
+    case: str | None
+    progress: ProgressOut
+    best: BestOut | None
+    lower: list[float] | None
+    upper: list[float] | None
+    theta0: list[float] | None
+    created_at: datetime
+    updated_at: datetime
+    finished_at: datetime | None
+
+
+class StudyPage(Page):
+    items: list[StudyOut]
+
+
+class RolloutOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    study_id: int
+    index: int
+    generation: int
+    theta: list[float]
+    state: str
+    attempts: int
+    lease_owner: str | None
+    heartbeat_at: datetime | None
+    enqueued_at: datetime | None
+    started_at: datetime | None
+    finished_at: datetime | None
+    tracking: dict[str, float] | None
+    goal: dict[str, float] | None
+    energy: float | None
+    t_end: float | None
+    j_c: float | None
+    rel_total: float | None
+    rel_tracking: float | None
+    rel_goal: float | None
+    rel_energy: float | None
+    attained: bool | None
+    stood: bool | None
+    fell: bool | None
+    wall_s: float | None
+    summary: dict[str, Any] | None
+    error: str | None
+
+
+class RolloutPage(Page):
+    items: list[RolloutOut]
+
+
+class TrajectoryOut(BaseModel):
+    rollout_id: int
+    encoding: str
+    data: dict[str, Any]
+
+
+class SweepOut(BaseModel):
+    id: int
+    name: str
+    scenario: str
+    solvers: list[str]
+    targets: dict[str, Any]
+    created_at: datetime
+    state: str
+    progress: dict[str, int]
+    solver_stats: dict[str, dict[str, dict[str, Any]]] = Field(
+        description="Per solver and case: count, and mean/std of the best relative costs "
+        "(total, tracking, goal, energy) and of the evaluations (seed Fig. 4)."
+    )
+    study_ids: list[int]
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+    database: bool

@@ -1,0 +1,83 @@
+"""Turning validated requests into study and sweep rows."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from services.api.schemas import RandomTargets, ReachingStudy, StandingStudy, SweepCreate
+from services.store.models import Study, Sweep
+from services.store.sweeps import create_sweep
+
+DEFAULT_CONTROLLER = "weighted_qp"
+"""Left out of the parameters: the scenarios' own default."""
+
+
+def _fmt(vector: list[float]) -> str:
+    return "(" + ", ".join(f"{v:.3f}" for v in vector) + ")"
+
+
+def study_fields(request: ReachingStudy | StandingStudy) -> dict[str, Any]:
+    """Columns of a study row; `params` are the keyword arguments of make_scenario."""
+    params: dict[str, Any] = dict(request.options)
+    if request.controller != DEFAULT_CONTROLLER:
+        params["controller"] = request.controller
+    if isinstance(request, ReachingStudy):
+        params["target"] = request.target
+        if request.com_goal is not None:
+            params["com_goal"] = request.com_goal
+        default_name = f"reaching {_fmt(request.target)} {request.solver}"
+    else:
+        params["support"] = request.support
+        default_name = f"standing {'with' if request.support else 'without'} support "
+        default_name += request.solver
+    solver_options = {} if request.batch_size is None else {"batch_size": request.batch_size}
+    return {
+        "name": request.name or default_name,
+        "scenario": request.scenario,
+        "params": params,
+        "solver": request.solver,
+        "solver_options": solver_options,
+        "seed": request.seed,
+        "budget": request.budget,
+        "lower": request.bounds.lower if request.bounds else None,
+        "upper": request.bounds.upper if request.bounds else None,
+    }
+
+
+def resolve_targets(targets: Any) -> tuple[list[list[float]], dict[str, Any]]:
+    """The sweep's target list and how it was chosen (stored on the sweep)."""
+    # Imported here: only sweeps need core's target sets, the rest of the API does not.
+    from core.scenarios.targets import original_targets, random_targets
+
+    if targets == "original":
+        return original_targets().tolist(), {"kind": "original"}
+    if isinstance(targets, RandomTargets):
+        points = random_targets(targets.random, targets.seed).tolist()
+        return points, {"kind": "random", "n": targets.random, "seed": targets.seed}
+    return [list(t) for t in targets], {"kind": "list", "n": len(targets)}
+
+
+def create_sweep_with_studies(session: Session, request: SweepCreate) -> tuple[Sweep, list[Study]]:
+    points, spec = resolve_targets(request.targets)
+    sweep = create_sweep(
+        session,
+        name=request.name or f"reaching sweep: {spec['kind']} x {len(points)}",
+        scenario=request.scenario,
+        solvers=request.solvers,
+        targets=spec,
+    )
+    shared = request.model_dump(exclude={"targets", "solvers", "name", "scenario", "batch_size"})
+    studies = []
+    for i, target in enumerate(points):
+        for solver in request.solvers:
+            batch = request.batch_size if solver == "bo" else None
+            one = ReachingStudy(
+                scenario="reaching", solver=solver, target=target, batch_size=batch, **shared
+            )
+            fields = study_fields(one) | {"name": f"{sweep.name} #{i} {solver}"}
+            studies.append(Study(sweep_id=sweep.id, state="queued", **fields))
+    session.add_all(studies)
+    session.flush()
+    return sweep, studies

@@ -1,0 +1,170 @@
+"""Rollout rows: the lease protocol (claim, heartbeat, reap) and idempotent result writes.
+
+Every transition is one conditional UPDATE, so that concurrent workers, a redelivered
+message and the reaper can race freely: only one of them wins, the others change nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime, timedelta
+from typing import Any
+
+from sqlalchemy import func, select, update
+from sqlalchemy.orm import Session
+
+from services.store.models import ROLLOUT_PENDING, Replay, Rollout, Study
+from services.store.replay import ENCODING
+from services.store.types import utcnow
+
+
+@dataclass(frozen=True)
+class RolloutResult:
+    """What a worker learnt from running one rollout (see services.worker.execute)."""
+
+    failed: bool
+    error: str | None = None
+    cost: dict[str, Any] | None = None  # tracking, goal, energy, t_end, j_c
+    attained: bool | None = None
+    stood: bool | None = None
+    fell: bool | None = None
+    wall_s: float | None = None
+    summary: dict[str, Any] | None = None
+    replay: bytes | None = None
+
+
+def add_candidates(
+    session: Session, study: Study, candidates: list[tuple[int, list[float]]]
+) -> list[int]:
+    """Insert queued rows for a new batch of (index, theta); returns their ids."""
+    generation = session.scalar(
+        select(func.max(Rollout.generation)).where(Rollout.study_id == study.id)
+    )
+    generation = 0 if generation is None else generation + 1
+    now = utcnow()
+    rows = [
+        Rollout(
+            study_id=study.id,
+            index=index,
+            generation=generation,
+            theta=[float(v) for v in theta],
+            state="queued",
+            enqueued_at=now,
+        )
+        for index, theta in candidates
+    ]
+    session.add_all(rows)
+    session.flush()
+    return [row.id for row in rows]
+
+
+def claim(session: Session, rollout_id: int, owner: str) -> Rollout | None:
+    """Take the lease of a queued rollout; None if it is not queued (taken, done, cancelled)."""
+    now = utcnow()
+    result = session.execute(
+        update(Rollout)
+        .where(Rollout.id == rollout_id, Rollout.state == "queued")
+        .values(
+            state="running",
+            attempts=Rollout.attempts + 1,
+            lease_owner=owner,
+            heartbeat_at=now,
+            started_at=now,
+        )
+    )
+    if result.rowcount != 1:
+        return None
+    return session.get(Rollout, rollout_id, populate_existing=True)
+
+
+def heartbeat(session: Session, rollout_id: int, owner: str) -> bool:
+    """Renew the lease; False when it is no longer ours (reaped, finished elsewhere)."""
+    result = session.execute(
+        update(Rollout)
+        .where(Rollout.id == rollout_id, Rollout.state == "running", Rollout.lease_owner == owner)
+        .values(heartbeat_at=utcnow())
+    )
+    return result.rowcount == 1
+
+
+def record(
+    session: Session, rollout: Rollout, result: RolloutResult, relative: dict | None
+) -> bool:
+    """Store a result unless one is stored already (first result wins); True if stored.
+
+    The caller holds the study's row lock, so advancement sees every result exactly once.
+    """
+    cost = result.cost or {}
+    values = {
+        "state": "failed" if result.failed else "done",
+        "finished_at": utcnow(),
+        "error": result.error,
+        "tracking": cost.get("tracking"),
+        "goal": cost.get("goal"),
+        "energy": cost.get("energy"),
+        "t_end": cost.get("t_end"),
+        "j_c": cost.get("j_c"),
+        "attained": result.attained,
+        "stood": result.stood,
+        "fell": result.fell,
+        "wall_s": result.wall_s,
+        "summary": result.summary,
+    }
+    if relative is not None:
+        values |= {f"rel_{key}": relative[key] for key in ("total", "tracking", "goal", "energy")}
+    stored = session.execute(
+        update(Rollout)
+        .where(Rollout.id == rollout.id, Rollout.state.in_(ROLLOUT_PENDING))
+        .values(**values)
+    )
+    if stored.rowcount != 1:
+        return False
+    if result.replay is not None:
+        session.add(Replay(rollout_id=rollout.id, encoding=ENCODING, data=result.replay))
+    session.flush()
+    session.refresh(rollout)
+    return True
+
+
+def stale_cutoff(lease_timeout_s: float) -> datetime:
+    return utcnow() - timedelta(seconds=lease_timeout_s)
+
+
+def stale_running(session: Session, cutoff: datetime) -> list[Rollout]:
+    """Running rollouts whose worker stopped heart-beating before `cutoff`."""
+    return list(
+        session.scalars(
+            select(Rollout).where(Rollout.state == "running", Rollout.heartbeat_at < cutoff)
+        )
+    )
+
+
+def expire(session: Session, rollout: Rollout, cutoff: datetime, state: str, error: str) -> bool:
+    """Take a stale lease back: the rollout goes to `state` (queued again, failed, or
+    cancelled when its study stopped), unless it was claimed anew meanwhile."""
+    now = utcnow()
+    values = {"state": state, "error": error}
+    if state == "queued":
+        values |= {"lease_owner": None, "enqueued_at": now}
+    else:
+        values["finished_at"] = now
+    result = session.execute(
+        update(Rollout)
+        .where(Rollout.id == rollout.id, Rollout.state == "running", Rollout.heartbeat_at < cutoff)
+        .values(**values)
+    )
+    return result.rowcount == 1
+
+
+def lost_queued(session: Session, older_than_s: float) -> list[int]:
+    """Queued rollouts enqueued long ago (called when the broker queue is empty)."""
+    cutoff = utcnow() - timedelta(seconds=older_than_s)
+    return list(
+        session.scalars(
+            select(Rollout.id).where(Rollout.state == "queued", Rollout.enqueued_at < cutoff)
+        )
+    )
+
+
+def mark_enqueued(session: Session, rollout_ids: list[int]) -> None:
+    session.execute(update(Rollout).where(Rollout.id.in_(rollout_ids)).values(enqueued_at=utcnow()))

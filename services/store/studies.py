@@ -1,0 +1,124 @@
+"""Study rows: creation, listing with progress, the advancement lock, cancellation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from sqlalchemy import and_, case, func, select, update
+from sqlalchemy.orm import Session
+
+from services.store.models import STUDY_ACTIVE, Rollout, Study
+from services.store.types import utcnow
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Counts of a study's rollouts; evaluations are the finished ones (done or failed)."""
+
+    done: int = 0
+    failed: int = 0
+    queued: int = 0
+    running: int = 0
+    cancelled: int = 0
+
+    @property
+    def evaluations(self) -> int:
+        return self.done + self.failed
+
+    @property
+    def pending(self) -> int:
+        return self.queued + self.running
+
+
+def create_study(session: Session, **fields: Any) -> Study:
+    study = Study(state="queued", **fields)
+    session.add(study)
+    session.flush()
+    return study
+
+
+def lock_study(session: Session, study_id: int) -> Study | None:
+    """The study row under a write lock (FOR UPDATE on PostgreSQL; SQLite's BEGIN IMMEDIATE
+    already holds the database write lock), refreshed from the database."""
+    return session.scalar(
+        select(Study)
+        .where(Study.id == study_id)
+        .with_for_update()
+        .execution_options(populate_existing=True)
+    )
+
+
+def progress_of(session: Session, study_ids: list[int]) -> dict[int, Progress]:
+    """Rollout counts per state for each study, in one grouped query."""
+    states = ("done", "failed", "queued", "running", "cancelled")
+    columns = [func.sum(case((Rollout.state == s, 1), else_=0)) for s in states]
+    rows = session.execute(
+        select(Rollout.study_id, *columns)
+        .where(Rollout.study_id.in_(study_ids))
+        .group_by(Rollout.study_id)
+    )
+    found = {row[0]: Progress(*(int(v or 0) for v in row[1:])) for row in rows}
+    return {sid: found.get(sid, Progress()) for sid in study_ids}
+
+
+def best_rollouts(session: Session, studies: list[Study]) -> dict[int, Rollout]:
+    """The rollout the solver reports as best, per study that has one."""
+    ids = [s.id for s in studies if s.best_index is not None]
+    if not ids:
+        return {}
+    rows = session.scalars(
+        select(Rollout)
+        .join(Study, and_(Study.id == Rollout.study_id, Study.best_index == Rollout.index))
+        .where(Study.id.in_(ids))
+    )
+    return {row.study_id: row for row in rows}
+
+
+def original_rollouts(session: Session, study_ids: list[int]) -> dict[int, Rollout]:
+    """Index 0 of each study: the original waypoint, reference of the relative costs."""
+    rows = session.scalars(
+        select(Rollout).where(Rollout.study_id.in_(study_ids), Rollout.index == 0)
+    )
+    return {row.study_id: row for row in rows}
+
+
+def list_studies(
+    session: Session,
+    *,
+    sweep_id: int | None = None,
+    state: str | None = None,
+    limit: int = 50,
+    offset: int = 0,
+) -> tuple[list[Study], int]:
+    """A page of studies, newest first, and the total matching the filters."""
+    where = []
+    if sweep_id is not None:
+        where.append(Study.sweep_id == sweep_id)
+    if state is not None:
+        where.append(Study.state == state)
+    total = session.scalar(select(func.count(Study.id)).where(*where)) or 0
+    page = session.scalars(
+        select(Study).where(*where).order_by(Study.id.desc()).limit(limit).offset(offset)
+    )
+    return list(page), total
+
+
+def cancel_study(session: Session, study: Study) -> bool:
+    """Stop a study: no new rollouts, queued ones cancelled; False if already finished.
+
+    Running rollouts finish and are stored, but the study does not advance any more.
+    """
+    if study.state not in STUDY_ACTIVE:
+        return False
+    now = utcnow()
+    study.state = "cancelled"
+    study.reason = "cancelled by user"
+    study.finished_at = now
+    session.execute(
+        update(Rollout)
+        .where(Rollout.study_id == study.id, Rollout.state == "queued")
+        .values(state="cancelled", finished_at=now)
+    )
+    session.flush()
+    return True

@@ -1,0 +1,83 @@
+"""Algorithm 1 state (core.study.TCOStudy) for a stored study, kept warm per worker process.
+
+The rows are the truth; a TCOStudy is derived from them. Rebuilding one from scratch re-asks
+every past batch (for BO, one GP fit each), so a worker keeps the studies it advanced and only
+tells them the results they have not heard of yet (written by other workers meanwhile),
+checking each stored theta against the one the study asks, as `TCOStudy.rebuild` does.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+
+from core.solvers import make_solver
+from core.study import THETA_MATCH, Candidate, TCOStudy
+from services.store.models import Rollout, Study
+
+CAPACITY = 512
+
+Finished = dict[int, tuple[list[float], float | None]]
+
+
+def fresh_study(study: Study) -> TCOStudy:
+    """A TCOStudy as the study started (bounds and theta0 fixed on the row at start)."""
+    lower, upper, theta0 = (
+        np.array(v, dtype=float) for v in (study.lower, study.upper, study.theta0)
+    )
+    solver = make_solver(study.solver, lower, upper, theta0, study.seed, **study.solver_options)
+    return TCOStudy(solver, theta0, budget=study.budget)
+
+
+def finished_of(rollouts: list[Rollout]) -> Finished:
+    """What each finished rollout tells the study: its j_c, or None for a failure."""
+    return {
+        r.index: (r.theta, r.j_c if r.state == "done" else None)
+        for r in rollouts
+        if r.state in ("done", "failed")
+    }
+
+
+def catch_up(tco: TCOStudy, finished: Finished) -> list[Candidate]:
+    """Tell `tco` the stored results it asked for; return its first batch with none stored."""
+    while True:
+        batch = tco.pending or tco.ask()
+        known = [c for c in batch if c.index in finished]
+        if not known:
+            return batch
+        for candidate in known:
+            theta, j_c = finished[candidate.index]
+            if np.linalg.norm(np.asarray(theta) - candidate.theta) > THETA_MATCH:
+                raise ValueError(
+                    f"evaluation {candidate.index} was {theta} but the study asks "
+                    f"{candidate.theta.tolist()}: solver state does not match the stored history"
+                )
+            tco.tell(candidate.index, j_c)
+
+
+class StudyCache:
+    """Warm TCOStudy objects by study id, least recently used dropped first."""
+
+    def __init__(self, capacity: int = CAPACITY):
+        self.capacity = capacity
+        self._studies: OrderedDict[int, TCOStudy] = OrderedDict()
+
+    def synced(self, study: Study, rollouts: list[Rollout]) -> tuple[TCOStudy, list[Candidate]]:
+        """The study told every finished rollout, and its next batch ([] when done).
+
+        A cached study told something the rows do not hold (a rolled-back write) is dropped.
+        """
+        finished = finished_of(rollouts)
+        tco = self._studies.pop(study.id, None)
+        if tco is None or not {e.index for e in tco.history} <= finished.keys():
+            tco = fresh_study(study)
+        told = {e.index for e in tco.history}
+        batch = catch_up(tco, {i: v for i, v in finished.items() if i not in told})
+        self._studies[study.id] = tco
+        while len(self._studies) > self.capacity:
+            self._studies.popitem(last=False)
+        return tco, batch
+
+    def forget(self, study_id: int) -> None:
+        self._studies.pop(study_id, None)
