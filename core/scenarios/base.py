@@ -136,8 +136,10 @@ class Scenario:
             if not fell and self.balance_lost(t, setup):
                 fell, fall_time = True, t  # simulated on to the time limit: the costs
                 # then see the tasks left unachieved, as in the original's rollouts
-            if failure_streak >= MAX_QP_FAILURE_STREAK:
-                stop = f"QP failed {failure_streak} ticks in a row at t={t:.3f} s"
+            if failure_streak >= MAX_QP_FAILURE_STREAK and not fell:
+                # the task set is infeasible here: a failed rollout (the study's penalty).
+                # After a fall the controller's fallback holds on to the time limit instead.
+                error = stop = f"QP failed {failure_streak} ticks in a row at t={t:.3f} s"
                 break
             if t >= t_limit:
                 break
