@@ -20,9 +20,9 @@ class Contact:
     """A rigid contact on `frame` with point forces at `points` (in the frame).
 
     surface=True: the frame's full 6-D motion is held and forces are in the frame's axes, the
-    normal being its z axis (a sole flat on the floor). surface=False: only the point's linear
-    motion is held and forces are world-aligned, the normal being world z (a thigh on a bench);
-    `held_axes` picks the world axes held (two thighs on one pelvis are not independent
+    normal being its z axis (a sole flat on the floor). surface=False: one point, whose linear
+    motion is held and whose force is world-aligned, the normal being world z (a thigh on a
+    bench); `held_axes` picks the world axes held (two thighs on one pelvis are not independent
     sideways: holding both y rows makes the equalities rank-deficient).
     """
 
@@ -32,38 +32,42 @@ class Contact:
         self.name = name
         self.frame_id = robot.add_frame(frame)
         self.points = np.atleast_2d(np.asarray(points, float))
+        if not surface and len(self.points) != 1:
+            raise ValueError(f"contact {name!r}: a point contact has one point")
         self.surface = surface
         self.active = True
         self.hold_gain = hold_gain
         self._held = slice(None) if surface else list(held_axes)
         self.n_hold = 6 if surface else len(held_axes)
         self.n_force = 3 * len(self.points)
-        # Wrench at the frame origin from the point forces: [f; p x f] per point.
-        self._wrench_map = np.zeros((6, self.n_force))
+        # Minus the wrench at the frame origin from the point forces: -[f; p x f] per point.
+        self._neg_wrench_map = np.zeros((6, self.n_force))
         for k, p in enumerate(self.points):
-            self._wrench_map[:3, 3 * k:3 * k + 3] = np.eye(3)
-            self._wrench_map[3:, 3 * k:3 * k + 3] = _skew(p)
+            self._neg_wrench_map[:3, 3 * k:3 * k + 3] = -np.eye(3)
+            self._neg_wrench_map[3:, 3 * k:3 * k + 3] = -_skew(p)
         self.friction_rows = _friction_rows(len(self.points), mu - margin, faces)
 
-    def hold_rows(self, kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
-        """(J, -Jdot v - kd v): zero contact acceleration, with damping of any slip velocity."""
+    def fill(self, kin: Kinematics, J: np.ndarray, rhs: np.ndarray, base_forces: np.ndarray,
+             joint_forces: np.ndarray) -> None:
+        """Write this tick's hold equality J qdd = rhs (rhs = -Jdot v - k v: zero contact
+        acceleration, slip damped) and minus the generalised force of the point forces,
+        -J_points^T, split into its base rows (6 x n_force) and joint rows (nj x n_force)."""
         if self.surface:
             jac = kin.jacobian(self.frame_id, LOCAL)
-            drift = kin.drift(self.frame_id, LOCAL).vector
-            vel = kin.velocity(self.frame_id, LOCAL).vector
+            J[:] = jac
+            np.multiply(kin.velocity(self.frame_id, LOCAL).vector, -self.hold_gain, out=rhs)
+            rhs -= kin.drift(self.frame_id, LOCAL).vector
+            np.matmul(jac[:, :6].T, self._neg_wrench_map, out=base_forces)
+            np.matmul(jac[:, 6:].T, self._neg_wrench_map, out=joint_forces)
         else:
             jac = kin.jacobian(self.frame_id, WORLD_ALIGNED)[:3]
-            drift = kin.drift(self.frame_id, WORLD_ALIGNED).linear
+            held = self._held
+            J[:] = jac[held]
             vel = kin.velocity(self.frame_id, WORLD_ALIGNED).linear
-            self._point_jacobian = jac
-            return jac[self._held], (-drift - self.hold_gain * vel)[self._held]
-        return jac, -drift - self.hold_gain * vel
-
-    def force_map(self, hold_jacobian: np.ndarray) -> np.ndarray:
-        """Generalised force per unit point force: J^T of the points (nv x n_force)."""
-        if self.surface:
-            return hold_jacobian.T @ self._wrench_map
-        return self._point_jacobian.T
+            drift = kin.drift(self.frame_id, WORLD_ALIGNED).linear
+            rhs[:] = (-drift - self.hold_gain * vel)[held]
+            np.negative(jac[:, :6].T, out=base_forces)
+            np.negative(jac[:, 6:].T, out=joint_forces)
 
     def world_forces(self, kin: Kinematics, forces: np.ndarray) -> np.ndarray:
         """Point forces (n_points x 3) in world axes."""

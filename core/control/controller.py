@@ -14,6 +14,7 @@ and warm-started from the previous solution.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +30,7 @@ REG_QDD, REG_FORCE = 1e-7, 1e-9
 LIMIT_HORIZON = 0.05
 """Look-ahead (s) over which joint position and velocity limits bound the acceleration."""
 SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+InitialGuess = proxsuite.proxqp.InitialGuess
 
 
 @dataclass
@@ -40,7 +42,12 @@ class Command:
 
 
 class WholeBodyController:
-    """Stacks tasks and contacts into one QP, solves it, returns joint torques."""
+    """Stacks tasks and contacts into one QP, solves it, returns joint torques.
+
+    Everything a tick writes is preallocated and reached through views made once per layout;
+    the tasks' references live in stacked buffers (see `Task.bind_reference`) so one
+    vectorised PD serves every task. Task weights and gains are read at construction.
+    """
 
     def __init__(self, robot: RobotModel, tasks: list[Task], contacts: list[Contact],
                  eps_abs: float = 1e-5, max_iter: int = 200):
@@ -49,19 +56,55 @@ class WholeBodyController:
         self.contacts = contacts
         self.kin = Kinematics(robot)
         self.eps_abs, self.max_iter = eps_abs, max_iter
-        nv = robot.nv
-        rows = sum(t.dim for t in tasks)
-        self._task_J = np.zeros((rows, nv))
-        self._task_r = np.zeros(rows)
-        self._sqrt_w = np.concatenate([np.full(t.dim, np.sqrt(t.weight)) for t in tasks])
-        self._slices = np.cumsum([0] + [t.dim for t in tasks])
+        self._stack_tasks()
+        self._bounds_constants()
+        self._tau = np.zeros(robot.nj)
         self._layout: tuple[bool, ...] | None = None
         self.last_tau = np.zeros(robot.nj)
         self.failures = 0
 
     # Layout ----------------------------------------------------------------------------------
+    def _stack_tasks(self) -> None:
+        """Stacked task buffers: Jacobian tasks first (their rows form J_d), selections after."""
+        nv = self.robot.nv
+        dense = [t for t in self.tasks if t.selection is None]
+        selections = [t for t in self.tasks if t.selection is not None]
+        rows = sum(t.dim for t in self.tasks)
+        n_dense = sum(t.dim for t in dense)
+        self._J = np.zeros((n_dense, nv))
+        self._WJ = np.zeros((n_dense, nv))
+        self._x, self._xd, self._drift = np.zeros(rows), np.zeros(rows), np.zeros(rows)
+        self._err, self._err_d = np.zeros(rows), np.zeros(rows)
+        ref_pos, ref_vel, ref_acc = np.zeros(rows), np.zeros(rows), np.zeros(rows)
+        self._ref = (ref_pos, ref_vel, ref_acc)
+        self._kp, self._kd = np.zeros(rows), np.zeros(rows)
+        self._measures, self._selections = [], []
+        self._diag = np.full(nv, REG_QDD)
+        start = 0
+        for task in dense + selections:
+            rs = slice(start, start + task.dim)
+            task.bind_reference(ref_pos[rs], ref_vel[rs], ref_acc[rs])
+            self._kp[rs], self._kd[rs] = task.kp, task.kd
+            J = self._J[rs] if task.selection is None else None
+            self._measures.append((task.measure, J, self._x[rs], self._xd[rs], self._drift[rs]))
+            if task.selection is not None:
+                self._diag[task.selection] += task.weight
+                self._selections.append((task.selection, task.weight, self._err[rs]))
+            start += task.dim
+        self._w_dense = np.concatenate([np.full(t.dim, t.weight) for t in dense])[:, None]
+        self._err_dense = self._err[:n_dense]
+
+    def _bounds_constants(self) -> None:
+        """qdd bounds from limits over T = LIMIT_HORIZON, as affine maps of (q, v):
+        position: 2 (q_lim - q - v T) / T^2, velocity: (+-v_max - v) / T."""
+        robot, T = self.robot, LIMIT_HORIZON
+        self._c_q, self._c_v = 2 / T**2, 2 / T
+        self._lower_acc, self._upper_acc = self._c_q * robot.lower, self._c_q * robot.upper
+        self._vmax_T = robot.velocity_limit / T
+        self._tmp = np.zeros(robot.nj), np.zeros(robot.nj)
+
     def _allocate(self) -> None:
-        """(Re)allocate the QP for the current active contact set."""
+        """(Re)allocate the QP for the current active contact set, and the views a tick fills."""
         robot, nv, nj = self.robot, self.robot.nv, self.robot.nj
         active = [c for c in self.contacts if c.active]
         self._active = active
@@ -78,14 +121,21 @@ class WholeBodyController:
         self.C = np.zeros((nj + n_fric, n))
         self.l = np.full(nj + n_fric, -INF)
         self.u = np.zeros(nj + n_fric)
-        self.F = np.zeros((nv, nf))
-        r, col = nj, nv
-        for c in active:
-            k = c.friction_rows.shape[0]
-            self.C[r:r + k, col:col + c.n_force] = c.friction_rows
-            r, col = r + k, col + c.n_force
         self.l_box = np.full(n, -INF)
         self.u_box = np.full(n, INF)
+        self._fills = []
+        row, fric, col = 6, nj, nv
+        for c in active:
+            k, cols = c.friction_rows.shape[0], slice(col, col + c.n_force)
+            self.C[fric:fric + k, cols] = c.friction_rows
+            self._fills.append((c.fill, self.A[row:row + c.n_hold, :nv],
+                                self.b[row:row + c.n_hold], self.A[:6, cols], self.C[:nj, cols]))
+            row, fric, col = row + c.n_hold, fric + k, col + c.n_force
+        self._H_qq, self._g_q = self.H[:nv, :nv], self.g[:nv]
+        self._H_diag = self.H.reshape(-1)[: nv * (n + 1): n + 1]
+        self._A_M, self._C_M, self._C_tau = self.A[:6, :nv], self.C[:nj, :nv], self.C[:nj]
+        self._b_h, self._l_tau, self._u_tau = self.b[:6], self.l[:nj], self.u[:nj]
+        self._l_qdd, self._u_qdd = self.l_box[6:nv], self.u_box[6:nv]
         self.qp = proxsuite.proxqp.dense.QP(n, self.A.shape[0], self.C.shape[0], True)
         self.qp.settings.eps_abs = self.eps_abs
         self.qp.settings.max_iter = self.max_iter
@@ -93,6 +143,7 @@ class WholeBodyController:
         self._initialised = False
         self._layout = tuple(c.active for c in self.contacts)
         self._tau_max = robot.effort_limit
+        self._neg_tau_max = -robot.effort_limit
 
     def reset(self) -> None:
         """Forget the previous rollout: counters, held torque and the solver's warm start."""
@@ -116,63 +167,95 @@ class WholeBodyController:
 
     def build(self) -> None:
         """Write the QP matrices for the current tick in place."""
-        kin, nv, nj = self.kin, self.robot.nv, self.robot.nj
+        kin = self.kin
+        for measure, J, x, xd, drift in self._measures:
+            measure(kin, J, x, xd, drift)
+        self._task_costs()
+        for fill, J, rhs, base_forces, joint_forces in self._fills:
+            fill(kin, J, rhs, base_forces, joint_forces)
         M, h = kin.M, kin.h
-        for task, s, e in zip(self.tasks, self._slices[:-1], self._slices[1:], strict=True):
-            J, r = task.rows(kin)
-            self._task_J[s:e] = J
-            self._task_r[s:e] = r
-        weighted_J = self._task_J * self._sqrt_w[:, None]
-        weighted_r = self._task_r * self._sqrt_w
-        H_qq = weighted_J.T @ weighted_J
-        H_qq.flat[:: nv + 1] += REG_QDD
-        self.H[:nv, :nv] = H_qq
-        self.g[:nv] = -(weighted_J.T @ weighted_r)
-        # Contacts: hold equalities and the generalised force map F.
-        row, col = 6, 0
-        for c in self._active:
-            J, rhs = c.hold_rows(kin)
-            self.A[row:row + c.n_hold, :nv] = J
-            self.b[row:row + c.n_hold] = rhs
-            self.F[:, col:col + c.n_force] = c.force_map(J)
-            row, col = row + c.n_hold, col + c.n_force
-        self.A[:6, :nv] = M[:6]
-        self.A[:6, nv:] = -self.F[:6]
-        self.b[:6] = -h[:6]
-        self.C[:nj, :nv] = M[6:]
-        self.C[:nj, nv:] = -self.F[6:]
-        self.l[:nj] = -self._tau_max - h[6:]
-        self.u[:nj] = self._tau_max - h[6:]
-        self.l_box[6:nv], self.u_box[6:nv] = self._acceleration_bounds(kin.q[7:], kin.v[6:])
+        h_j = h[6:]
+        np.copyto(self._A_M, M[:6])
+        np.copyto(self._C_M, M[6:])
+        np.negative(h[:6], out=self._b_h)
+        np.subtract(self._neg_tau_max, h_j, out=self._l_tau)
+        np.subtract(self._tau_max, h_j, out=self._u_tau)
+        self._acceleration_bounds(kin.q[7:], kin.v[6:])
 
-    def _acceleration_bounds(self, qj: np.ndarray, vj: np.ndarray):
+    def _task_costs(self) -> None:
+        """H_qq = J_d^T W J_d + diag, g_q = J_d^T W e (+ w e on selections), with the negated
+        PD residual e = kp (x - x_ref) + kd (xd - v_ref) + drift - a_ref for all tasks at once."""
+        ref_pos, ref_vel, ref_acc = self._ref
+        err, err_d = self._err, self._err_d
+        np.subtract(self._x, ref_pos, out=err)
+        err *= self._kp
+        np.subtract(self._xd, ref_vel, out=err_d)
+        err_d *= self._kd
+        err += err_d
+        err += self._drift
+        err -= ref_acc
+        np.multiply(self._J, self._w_dense, out=self._WJ)
+        np.matmul(self._J.T, self._WJ, out=self._H_qq)
+        self._H_diag += self._diag
+        np.matmul(self._WJ.T, self._err_dense, out=self._g_q)
+        for selection, weight, e in self._selections:
+            self._g_q[selection] += weight * e
+
+    def _acceleration_bounds(self, qj: np.ndarray, vj: np.ndarray) -> None:
         """qdd bounds keeping q and qd within limits over LIMIT_HORIZON (never empty)."""
-        T, robot = LIMIT_HORIZON, self.robot
-        lo = np.maximum(2 * (robot.lower - qj - vj * T) / T**2, (-robot.velocity_limit - vj) / T)
-        hi = np.minimum(2 * (robot.upper - qj - vj * T) / T**2, (robot.velocity_limit - vj) / T)
-        return np.minimum(lo, hi), np.maximum(lo, hi)
+        lo, hi = self._l_qdd, self._u_qdd
+        s, t = self._tmp
+        np.multiply(qj, self._c_q, out=s)
+        np.multiply(vj, self._c_v, out=t)
+        s += t
+        np.subtract(self._lower_acc, s, out=lo)
+        np.subtract(self._upper_acc, s, out=hi)
+        np.multiply(vj, 1 / LIMIT_HORIZON, out=t)
+        np.negative(self._vmax_T, out=s)
+        s -= t
+        np.maximum(lo, s, out=lo)
+        np.subtract(self._vmax_T, t, out=s)
+        np.minimum(hi, s, out=hi)
+        # Past a limit the two bounds cross: keep them ordered.
+        np.minimum(lo, hi, out=s)
+        np.maximum(lo, hi, out=hi)
+        np.copyto(lo, s)
 
     def solve(self) -> Command:
         """Solve the QP built for this tick and rebuild the torques."""
-        qp, nv, nj = self.qp, self.robot.nv, self.robot.nj
-        if not self._initialised:
-            qp.init(self.H, self.g, self.A, self.b, self.C, self.l, self.u, self.l_box, self.u_box)
-            self._initialised = True
+        qp = self.qp
+        args = (self.H, self.g, self.A, self.b, self.C, self.l, self.u, self.l_box, self.u_box)
+        if self._initialised:
+            qp.update(*args)
         else:
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            qp.update(self.H, self.g, self.A, self.b, self.C, self.l, self.u, self.l_box,
-                      self.u_box)
+            qp.settings.initial_guess = InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+            qp.init(*args)
         qp.solve()
-        x = qp.results.x
-        if qp.results.info.status != SOLVED or not np.all(np.isfinite(x)):
+        if not self._initialised:
+            # Only once there is a result: ProxSuite 0.8 crashes warm-starting from none.
+            qp.settings.initial_guess = InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            self._initialised = True
+        results = qp.results
+        x = results.x
+        if results.info.status != SOLVED or not math.isfinite(x.sum()):
             self.failures += 1
             self._initialised = False  # cold start next tick
-            return Command(self.last_tau.copy(), False, np.zeros(nv), np.zeros(self._nf))
-        qdd, f = x[:nv], x[nv:]
-        tau = self.C[:nj] @ x + self.kin.h[6:]
-        np.clip(tau, -self._tau_max, self._tau_max, out=tau)
-        self.last_tau = tau
-        return Command(tau.copy(), True, qdd.copy(), f.copy())
+            return Command(self.last_tau.copy(), False, np.zeros(self.robot.nv),
+                           np.zeros(self._nf))
+        tau = self._tau
+        np.matmul(self._C_tau, x, out=tau)
+        tau += self.kin.h[6:]
+        np.minimum(tau, self._tau_max, out=tau)
+        np.maximum(tau, self._neg_tau_max, out=tau)
+        np.copyto(self.last_tau, tau)
+        nv = self.robot.nv
+        return Command(tau.copy(), True, x[:nv].copy(), x[nv:].copy())
+
+    def force_map(self) -> np.ndarray:
+        """F (nv x nf): generalised force per unit point force of the active contacts, as
+        built this tick (the QP holds -F in its dynamics and torque rows)."""
+        nv = self.robot.nv
+        return -np.vstack([self.A[:6, nv:], self.C[:self.robot.nj, nv:]])
 
     def contact_forces(self, forces: np.ndarray) -> dict[str, np.ndarray]:
         """Split a solution's force vector into world-frame point forces per active contact."""

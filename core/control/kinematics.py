@@ -2,7 +2,8 @@
 
 One tick: `computeAllTerms` (M, h = C v + g, joint Jacobians, CoM and its Jacobian), then one
 forward pass with zero acceleration so that frame and CoM accelerations give the drift terms
-Jdot v of the acceleration tasks `J qdd + Jdot v`.
+Jdot v of the acceleration tasks `J qdd + Jdot v`. Frame placements are computed on demand,
+per frame: the iCub model has over 400 frames and the controller uses a handful.
 """
 
 from __future__ import annotations
@@ -21,27 +22,24 @@ class Kinematics:
         self.model = robot.model
         self.data = self.model.createData()
         self.nv = robot.nv
-        self.damping = robot.damping
         self.q = pin.neutral(self.model)
         self.v = np.zeros(self.nv)
         self._zero = np.zeros(self.nv)
+        self._damping = np.concatenate([np.zeros(6), robot.damping])
         self.M = np.zeros((self.nv, self.nv))
         self.h = np.zeros(self.nv)
-        rows, cols = np.tril_indices(self.nv, -1)
-        self._lower = rows * self.nv + cols
-        self._upper = cols * self.nv + rows
+        self._strictly_lower = np.tril(np.ones((self.nv, self.nv), bool), -1)
 
     def update(self, q: np.ndarray, v: np.ndarray) -> None:
         m, d = self.model, self.data
         self.q, self.v = q, v
         pin.computeAllTerms(m, d, q, v)
         pin.centerOfMass(m, d, q, v, self._zero)  # zero-acceleration pass: drift terms
-        pin.updateFramePlacements(m, d)
-        np.copyto(self.M, d.M)  # crba fills the upper triangle only
-        flat = self.M.reshape(-1)
-        flat[self._lower] = flat[self._upper]
-        np.copyto(self.h, d.nle)
-        self.h[6:] += self.damping * v[6:]  # the simulator's joint damping, modelled
+        # crba fills the upper triangle only (the lower one holds stale values).
+        np.copyto(self.M, d.M)
+        np.copyto(self.M, d.M.T, where=self._strictly_lower)
+        np.multiply(self._damping, v, out=self.h)  # the simulator's joint damping, modelled
+        self.h += d.nle
 
     # CoM -------------------------------------------------------------------------------------
     def com(self) -> np.ndarray:
@@ -58,7 +56,7 @@ class Kinematics:
 
     # Frames ----------------------------------------------------------------------------------
     def placement(self, frame_id: int) -> pin.SE3:
-        return self.data.oMf[frame_id]
+        return pin.updateFramePlacement(self.model, self.data, frame_id)
 
     def jacobian(self, frame_id: int, reference=WORLD_ALIGNED) -> np.ndarray:
         return pin.getFrameJacobian(self.model, self.data, frame_id, reference)

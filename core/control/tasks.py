@@ -2,6 +2,10 @@
 
 Servoing is a feedforward PD on the task reference: a_des = a_ref + kp (x_ref - x) + kd (v_ref - v)
 with kd = 2 sqrt(kp) (critical damping) unless given.
+
+A task `measure`s J, x, v and Jdot v into arrays it is handed; the controller hands it views
+of its stacked buffers and servos every task in one vectorised expression (a tick has no time
+for per-task numpy temporaries). `rows` gives the same rows for one task on its own.
 """
 
 from __future__ import annotations
@@ -19,6 +23,9 @@ class Task:
     """Common state: weight, gains and the reference (position, velocity, acceleration)."""
 
     dim: int
+    selection: slice | None = None
+    """Set when J only selects entries of v (the posture): the controller then adds the
+    weight to the QP's diagonal instead of multiplying J out, and passes J=None to measure."""
 
     def __init__(self, name: str, weight: float, kp: float, kd: float | None = None):
         self.name, self.weight, self.kp = name, float(weight), float(kp)
@@ -32,12 +39,29 @@ class Task:
         self.ref_vel[:] = 0.0 if vel is None else vel
         self.ref_acc[:] = 0.0 if acc is None else acc
 
+    def bind_reference(self, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> None:
+        """Keep the reference in the given arrays (views of a controller's stacked buffers)."""
+        pos[:], vel[:], acc[:] = self.ref_pos, self.ref_vel, self.ref_acc
+        self.ref_pos, self.ref_vel, self.ref_acc = pos, vel, acc
+
     def servo(self, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
         return self.ref_acc + self.kp * (self.ref_pos - pos) + self.kd * (self.ref_vel - vel)
 
+    def measure(self, kin: Kinematics, J, x: np.ndarray, xd: np.ndarray,
+                drift: np.ndarray) -> None:
+        """Write this tick's J (dim x nv), position x, velocity xd and drift Jdot v."""
+        raise NotImplementedError
+
     def rows(self, kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
         """(J, a_des - Jdot v) for the current tick."""
-        raise NotImplementedError
+        J = np.zeros((self.dim, kin.nv))
+        x, xd, drift = np.zeros(self.dim), np.zeros(self.dim), np.zeros(self.dim)
+        if self.selection is None:
+            self.measure(kin, J, x, xd, drift)
+        else:
+            self.measure(kin, None, x, xd, drift)
+            J[:, self.selection] = np.eye(self.dim)
+        return J, self.servo(x, xd) - drift
 
     def position(self, kin: Kinematics) -> np.ndarray:
         raise NotImplementedError
@@ -46,9 +70,11 @@ class Task:
 class CoMTask(Task):
     dim = 3
 
-    def rows(self, kin):
-        a_des = self.servo(kin.com(), kin.com_velocity())
-        return kin.com_jacobian(), a_des - kin.com_drift()
+    def measure(self, kin, J, x, xd, drift):
+        J[:] = kin.com_jacobian()
+        x[:] = kin.com()
+        xd[:] = kin.com_velocity()
+        drift[:] = kin.com_drift()
 
     def position(self, kin):
         return kin.com().copy()
@@ -62,20 +88,27 @@ class FramePositionTask(Task):
         self.dim = len(axes)
         super().__init__(name or frame.name, weight, kp, kd)
         self.frame_id = robot.add_frame(frame)
-        self.axes = np.array(axes)
+        axes = tuple(axes)
+        contiguous = axes == tuple(range(axes[0], axes[0] + len(axes)))
+        self.axes = slice(axes[0], axes[0] + len(axes)) if contiguous else np.array(axes)
 
-    def rows(self, kin):
-        jac = kin.jacobian(self.frame_id)[:3][self.axes]
-        vel = kin.velocity(self.frame_id).linear[self.axes]
-        a_des = self.servo(self.position(kin), vel)
-        return jac, a_des - kin.drift(self.frame_id).linear[self.axes]
+    def measure(self, kin, J, x, xd, drift):
+        axes = self.axes
+        J[:] = kin.jacobian(self.frame_id)[axes]
+        x[:] = kin.placement(self.frame_id).translation[axes]
+        xd[:] = kin.velocity(self.frame_id).linear[axes]
+        drift[:] = kin.drift(self.frame_id).linear[axes]
 
     def position(self, kin):
         return kin.placement(self.frame_id).translation[self.axes].copy()
 
 
 class FrameOrientationTask(Task):
-    """Orientation of a link; the reference is a rotation matrix, errors are log3 in the world."""
+    """Orientation of a link; the reference is a rotation matrix, errors are log3 in the world.
+
+    Its measured "position" is minus the error and its reference position zero, so the common
+    PD gives kp log3(R_ref R^T).
+    """
 
     dim = 3
 
@@ -88,27 +121,28 @@ class FrameOrientationTask(Task):
         self.ref_rotation = np.array(rotation, float)
         super().set_reference(np.zeros(3), vel, acc)
 
-    def rows(self, kin):
-        rotation = kin.placement(self.frame_id).rotation
-        error = pin.log3(self.ref_rotation @ rotation.T)
-        omega = kin.velocity(self.frame_id).angular
-        a_des = self.ref_acc + self.kp * error + self.kd * (self.ref_vel - omega)
-        return kin.jacobian(self.frame_id)[3:], a_des - kin.drift(self.frame_id).angular
+    def measure(self, kin, J, x, xd, drift):
+        J[:] = kin.jacobian(self.frame_id)[3:]
+        np.negative(pin.log3(self.ref_rotation @ kin.placement(self.frame_id).rotation.T), out=x)
+        xd[:] = kin.velocity(self.frame_id).angular
+        drift[:] = kin.drift(self.frame_id).angular
 
     def position(self, kin):
         return kin.placement(self.frame_id).rotation.copy()
 
 
 class PostureTask(Task):
-    """Joint posture: J selects the joints, so its rows are constant."""
+    """Joint posture: J selects the joints, so it is constant (a selection of v)."""
 
     def __init__(self, robot: RobotModel, weight, kp, kd=None):
         self.dim = robot.nj
         super().__init__("posture", weight, kp, kd)
-        self._jacobian = np.hstack([np.zeros((robot.nj, 6)), np.eye(robot.nj)])
+        self.selection = slice(6, robot.nv)
 
-    def rows(self, kin):
-        return self._jacobian, self.servo(kin.q[7:], kin.v[6:])
+    def measure(self, kin, J, x, xd, drift):
+        x[:] = kin.q[7:]
+        xd[:] = kin.v[6:]
+        drift[:] = 0.0
 
     def position(self, kin):
         return kin.q[7:].copy()
