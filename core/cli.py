@@ -1,0 +1,166 @@
+"""Core commands: `tcopt simulate` one rollout, `tcopt optimize` a study (Algorithm 1).
+
+Errors in the user's input are ValueErrors raised by core; they print as one line naming the
+problem (exit 2), never a traceback. Core imports nothing of the services.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+SCENARIO_PARAMS = {"reaching": ("target", "com_goal"), "standing": ("support", "com_middle"),
+                   "balance": ("duration",)}
+
+
+def register(subparsers) -> None:
+    sim = subparsers.add_parser("simulate", help="run one rollout and print its summary")
+    sim.add_argument("scenario", help="balance, reaching or standing")
+    _scenario_args(sim)
+    sim.add_argument("--theta", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                     help="the decision variable (default: the scenario's original waypoint)")
+    sim.set_defaults(func=_guarded(simulate))
+
+    opt = subparsers.add_parser("optimize", help="optimize a waypoint by rollouts (Algorithm 1)")
+    opt.add_argument("scenario", help="reaching or standing")
+    _scenario_args(opt)
+    opt.add_argument("--solver", default="bo", help="bo or cmaes")
+    opt.add_argument("--seed", type=int, default=0)
+    opt.add_argument("--budget", type=int, default=None,
+                     help="evaluations, the original included (default: 50 BO, 100 CMA-ES)")
+    opt.add_argument("--psi", type=float, default=0.01, help="eq. 14 threshold in metres")
+    opt.set_defaults(func=_guarded(optimize))
+
+    bench = subparsers.add_parser("bench", help="benchmarks that print figures")
+    bench.add_argument("what", choices=["control"])
+    bench.add_argument("--seconds", type=float, default=3.0)
+    bench.add_argument("--json", action="store_true")
+    bench.set_defaults(func=_guarded(run_bench))
+
+
+def _scenario_args(parser) -> None:
+    parser.add_argument("--target", nargs=3, type=_number, metavar=("X", "Y", "Z"),
+                        help="reach target, left-sole frame (m)")
+    parser.add_argument("--com-goal", nargs=3, type=_number, metavar=("X", "Y", "Z"))
+    parser.add_argument("--com-middle", nargs=3, type=_number, metavar=("X", "Y", "Z"))
+    parser.add_argument("--support", action="store_true", help="5.23 N on each forearm")
+    parser.add_argument("--duration", type=float, default=10.0, help="balance duration (s)")
+    parser.add_argument("--control-rate", type=int, default=None, help="Hz, 100 to 1000")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _number(text: str) -> float:
+    value = float(text)
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def _guarded(command):
+    def run(args) -> int:
+        try:
+            return command(args)
+        except ValueError as exc:
+            print(f"tcopt {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+
+    return run
+
+
+def make_from_args(args):
+    from core.scenarios import SCENARIOS, make_scenario
+
+    if args.scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {args.scenario!r}; choose one of {sorted(SCENARIOS)}")
+    params = {"control_rate": args.control_rate}
+    for name in SCENARIO_PARAMS[args.scenario]:
+        value = getattr(args, name)
+        if value is not None:
+            params[name] = value
+    if args.scenario == "reaching" and "target" not in params:
+        raise ValueError("reaching needs --target X Y Z")
+    return make_scenario(args.scenario, **params)
+
+
+def simulate(args) -> int:
+    scenario = make_from_args(args)
+    rollout = scenario.run(scenario.theta0 if args.theta is None else args.theta)
+    summary = rollout.summary | {"cost": rollout.cost.to_dict() if rollout.cost else None}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(human_summary(summary))
+    return 0
+
+
+def human_summary(s: dict) -> str:
+    outcome = f"fell at {s['fall_time']:.2f} s" if s["fell"] else "balanced"
+    parts = [f"{s['scenario']}: {outcome}, t_end {s['t_end']:.2f} s"]
+    if "attained" in s:
+        parts.append(f"target {'attained' if s['attained'] else 'missed'} "
+                     f"(hand error {100 * s['hand_error_final']:.1f} cm)")
+    if "stood" in s:
+        parts.append("stood" if s["stood"] else "did not stand")
+    parts.append(f"CoM {np.round(s['com_final'], 3).tolist()}, QP failures {s['qp_failures']}, "
+                 f"{s['wall_s']:.2f} s wall, real-time factor {s['rtf']:.1f}")
+    if s.get("cost"):
+        parts.append(f"j_c {s['cost']['total']:.4g}")
+    return "; ".join(parts)
+
+
+def optimize(args) -> int:
+    from core.costs import relative_costs
+    from core.scenarios import classify
+    from core.solvers import make_solver
+    from core.study import TCOStudy, run_study
+
+    if args.scenario not in ("reaching", "standing"):
+        raise ValueError(f"optimize works on reaching or standing, not {args.scenario!r}")
+    scenario = make_from_args(args)
+    solver = make_solver(args.solver, scenario.lower, scenario.upper, scenario.theta0, args.seed)
+    study = TCOStudy(solver, scenario.theta0, psi=args.psi, budget=args.budget)
+
+    def evaluate(theta):
+        rollout = scenario.run(theta)
+        return (None if rollout.failed else rollout.cost.total), rollout
+
+    def progress(record):
+        if not args.json or sys.stderr.isatty():
+            cost = "failed" if record.j_c is None else f"j_c {record.j_c:.4g}"
+            print(f"[{record.index + 1:3d}] theta {np.round(record.theta, 4).tolist()} {cost} "
+                  f"relative {record.relative_cost:.3f} best {record.best_relative_cost:.3f}",
+                  file=sys.stderr if args.json else sys.stdout, flush=True)
+
+    result = run_study(study, evaluate, progress)
+    original, best = result.original_payload, result.best_payload
+    out = {
+        "scenario": args.scenario, "solver": args.solver, "state": result.state,
+        "reason": result.reason, "evaluations": len(result.history),
+        "original_theta": scenario.theta0.tolist(),
+        "best_theta": np.asarray(result.best_theta).tolist(),
+        "best_relative_cost": result.best_relative_cost,
+        "original": original.summary if original else None,
+        "best": best.summary if best else None,
+    }
+    if original and best and original.cost and best.cost:
+        out |= {k: v for k, v in relative_costs(best.cost, original.cost).items() if k != "total"}
+    if args.scenario == "reaching" and original and best:
+        out["case"] = classify(original.summary["attained"], best.summary["attained"])
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{out['state']} after {out['evaluations']} evaluations ({out['reason']}); best "
+              f"theta {np.round(out['best_theta'], 4).tolist()}, relative cost "
+              f"{out['best_relative_cost']:.3f}" + (f", case {out['case']}" if "case" in out
+                                                     else ""))
+    return 0
+
+
+def run_bench(args) -> int:
+    from bench.control_tick import main as control_bench
+
+    argv = ["--seconds", str(args.seconds)] + (["--json"] if args.json else [])
+    return control_bench(argv) or 0
