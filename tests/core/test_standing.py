@@ -1,0 +1,56 @@
+"""Sit-to-stand with real physics: the seat is consistent, the original falls, a forward and
+lower middle waypoint stands (the seed's Fig. 6), and its cost is far below the original's."""
+
+import numpy as np
+import pytest
+
+from core.scenarios.standing import RELEASE_TIME, Standing
+
+STANDING_MIDDLE = (0.05, -0.11, 0.36)
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return Standing()
+
+
+@pytest.fixture(scope="module")
+def original(scenario):
+    return scenario.run(scenario.theta0)
+
+
+def test_seat_is_consistent(scenario):
+    """Seated at rest, the CoM lies between the bench's rear edge and the heels."""
+    assert scenario.bench_x - 0.025 < scenario.seated_com[0] < -0.02
+    assert scenario.seated_com[2] == pytest.approx(0.38, abs=0.02)
+    assert np.all(scenario.lower <= scenario.theta0) and np.all(scenario.theta0 <= scenario.upper)
+    sim = scenario.setup.sim
+    sim.reset(scenario.setup.q0)
+    sim.step(np.zeros(scenario.setup.robot.nj))
+    assert {"l_ankle_2", "r_ankle_2", "l_upper_leg", "r_upper_leg"} <= sim.contact_bodies()
+
+
+def test_original_middle_waypoint_falls(original):
+    s = original.summary
+    assert s["fell"] and not s["stood"]
+    assert RELEASE_TIME <= s["fall_time"] < 3.0
+    assert not original.failed and original.cost.total > 0
+
+
+def test_forward_lower_middle_waypoint_stands(scenario, original):
+    rollout = scenario.run(STANDING_MIDDLE)
+    s = rollout.summary
+    assert s["stood"] and not s["fell"] and s["qp_failures"] == 0
+    assert s["time_to_height"] is not None and s["time_to_height"] > RELEASE_TIME
+    com, t = rollout.series["com"], rollout.series["t"]
+    before_release = com[t < RELEASE_TIME]
+    assert before_release[-1, 0] > scenario.seated_com[0] + 0.05  # moved forward first
+    assert rollout.cost.total / original.cost.total < 0.5
+
+
+def test_support_force_is_applied_and_standing_still_works():
+    supported = Standing(support=True)
+    rollout = supported.run(STANDING_MIDDLE)
+    forces = supported.setup.sim.data.xfrc_applied
+    assert np.count_nonzero(forces[:, :3]) == 4  # (3.7, 0, 3.7) N on each forearm
+    assert rollout.summary["stood"]
