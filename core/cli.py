@@ -36,9 +36,12 @@ def register(subparsers) -> None:
 
     bench = subparsers.add_parser("bench", help="benchmarks that print figures")
     bench.add_argument("what", choices=["control"])
-    bench.add_argument("--seconds", type=float, default=3.0)
+    bench.add_argument("--seconds", type=float, default=3.0, help="simulated time")
+    bench.add_argument("--rate", type=int, default=1000, help="control rate (Hz)")
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(func=_guarded(run_bench))
+    for parser in (sim, opt, bench):
+        _one_line_errors(parser)
 
 
 def _scenario_args(parser) -> None:
@@ -57,6 +60,15 @@ def _number(text: str) -> float:
     if not np.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
     return value
+
+
+def _one_line_errors(parser: argparse.ArgumentParser) -> None:
+    """Usage mistakes as one line naming the problem (argparse prints the whole usage first)."""
+
+    def error(message: str):
+        parser.exit(2, f"{parser.prog}: error: {message} (see --help)\n")
+
+    parser.error = error
 
 
 def _guarded(command):
@@ -102,6 +114,8 @@ def human_summary(s: dict) -> str:
     if "attained" in s:
         parts.append(f"target {'attained' if s['attained'] else 'missed'} "
                      f"(hand error {100 * s['hand_error_final']:.1f} cm)")
+    if "com_drift_max" in s:
+        parts.append(f"CoM drift {1000 * s['com_drift_max']:.1f} mm")
     if "stood" in s:
         parts.append("stood" if s["stood"] else "did not stand")
     parts.append(f"CoM {np.round(s['com_final'], 3).tolist()}, QP failures {s['qp_failures']}, "
@@ -162,5 +176,6 @@ def optimize(args) -> int:
 def run_bench(args) -> int:
     from bench.control_tick import main as control_bench
 
-    argv = ["--seconds", str(args.seconds)] + (["--json"] if args.json else [])
+    argv = ["--seconds", str(args.seconds), "--rate", str(args.rate)]
+    argv += ["--json"] if args.json else []
     return control_bench(argv) or 0
