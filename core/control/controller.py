@@ -45,8 +45,8 @@ class WholeBodyController:
     """Stacks tasks and contacts into one QP, solves it, returns joint torques.
 
     Everything a tick writes is preallocated and reached through views made once per layout;
-    the tasks' references live in stacked buffers (see `Task.bind_reference`) so one
-    vectorised PD serves every task. Task weights and gains are read at construction.
+    the tasks' measures and references are stacked so that one vectorised PD serves every
+    task. Task weights and gains are read at construction.
     """
 
     def __init__(self, robot: RobotModel, tasks: list[Task], contacts: list[Contact],
@@ -75,15 +75,14 @@ class WholeBodyController:
         self._WJ = np.zeros((n_dense, nv))
         self._x, self._xd, self._drift = np.zeros(rows), np.zeros(rows), np.zeros(rows)
         self._err, self._err_d = np.zeros(rows), np.zeros(rows)
-        ref_pos, ref_vel, ref_acc = np.zeros(rows), np.zeros(rows), np.zeros(rows)
-        self._ref = (ref_pos, ref_vel, ref_acc)
+        self._ordered = dense + selections
+        self._ref = np.zeros(rows), np.zeros(rows), np.zeros(rows)
         self._kp, self._kd = np.zeros(rows), np.zeros(rows)
         self._measures, self._selections = [], []
         self._diag = np.full(nv, REG_QDD)
         start = 0
         for task in dense + selections:
             rs = slice(start, start + task.dim)
-            task.bind_reference(ref_pos[rs], ref_vel[rs], ref_acc[rs])
             self._kp[rs], self._kd[rs] = task.kp, task.kd
             J = self._J[rs] if task.selection is None else None
             self._measures.append((task.measure, J, self._x[rs], self._xd[rs], self._drift[rs]))
@@ -186,6 +185,10 @@ class WholeBodyController:
         """H_qq = J_d^T W J_d + diag, g_q = J_d^T W e (+ w e on selections), with the negated
         PD residual e = kp (x - x_ref) + kd (xd - v_ref) + drift - a_ref for all tasks at once."""
         ref_pos, ref_vel, ref_acc = self._ref
+        tasks = self._ordered
+        np.concatenate([t.ref_pos for t in tasks], out=ref_pos)
+        np.concatenate([t.ref_vel for t in tasks], out=ref_vel)
+        np.concatenate([t.ref_acc for t in tasks], out=ref_acc)
         err, err_d = self._err, self._err_d
         np.subtract(self._x, ref_pos, out=err)
         err *= self._kp

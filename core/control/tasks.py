@@ -39,11 +39,6 @@ class Task:
         self.ref_vel[:] = 0.0 if vel is None else vel
         self.ref_acc[:] = 0.0 if acc is None else acc
 
-    def bind_reference(self, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> None:
-        """Keep the reference in the given arrays (views of a controller's stacked buffers)."""
-        pos[:], vel[:], acc[:] = self.ref_pos, self.ref_vel, self.ref_acc
-        self.ref_pos, self.ref_vel, self.ref_acc = pos, vel, acc
-
     def servo(self, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
         return self.ref_acc + self.kp * (self.ref_pos - pos) + self.kd * (self.ref_vel - vel)
 
