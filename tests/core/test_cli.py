@@ -1,0 +1,96 @@
+"""`tcopt simulate / optimize / bench` (core.cli): JSON fields; bad input is one line, exit 2."""
+
+import argparse
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+from core import cli
+
+SUMMARY_FIELDS = {"attained", "fell", "t_end", "hand_error_final", "com_final", "qp_failures",
+                  "wall_s", "rtf"}
+
+
+def tcopt(argv: list[str]) -> int:
+    """Run one command as the dispatcher does (usage errors exit through SystemExit)."""
+    parser = argparse.ArgumentParser(prog="tcopt")
+    cli.register(parser.add_subparsers(dest="command", required=True))
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code)
+    return args.func(args)
+
+
+def test_simulate_reaching_json(capsys):
+    assert tcopt(["simulate", "reaching", "--target", "0.25", "-0.22", "0.6", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert set(summary) >= SUMMARY_FIELDS
+    assert summary["attained"] is True and summary["fell"] is False
+    assert len(summary["com_final"]) == 3
+
+
+def test_simulate_human_summary(capsys):
+    assert tcopt(["simulate", "balance", "--duration", "0.5"]) == 0
+    out = capsys.readouterr().out
+    assert "balanced" in out and "real-time factor" in out
+
+
+def test_simulate_standing_json(capsys):
+    assert tcopt(["simulate", "standing", "--support", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert {"stood", "fell", "fall_time", "time_to_height", "support"} <= set(summary)
+    assert summary["support"] is True
+
+
+def test_optimize_reaching_json(capsys):
+    argv = ["optimize", "reaching", "--target", "0.25", "-0.22", "0.6", "--solver", "cmaes",
+            "--budget", "2", "--json"]
+    assert tcopt(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["evaluations"] == 2
+    assert {"original_theta", "best_theta", "best_relative_cost", "tracking", "goal", "energy",
+            "original", "best", "case"} <= set(out)
+    assert out["case"] == "reachable" and out["best_relative_cost"] <= 1.0
+
+
+def test_bench_control_json(capsys):
+    assert tcopt(["bench", "control", "--seconds", "0.05", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["stages_us"]) == {"update", "build", "solve", "step"}
+    assert out["tick_us"]["median"] > 0 and out["rtf"] > 0 and out["rollout_rtf"] > 0
+
+
+@pytest.mark.parametrize(("argv", "named"), [
+    (["simulate", "reaching", "--target", "0.2", "nan", "0.6"], "target"),
+    (["simulate", "reaching", "--target", "0.2", "0.6"], "target"),
+    (["simulate", "reaching"], "target"),
+    (["simulate", "walking"], "walking"),
+    (["simulate", "reaching", "--target", "0.2", "0", "0.6", "--control-rate", "300"],
+     "control_rate"),
+    (["simulate", "reaching", "--target", "0.2", "0", "0.6", "--com-goal", "inf", "0", "0"],
+     "com-goal"),
+    (["simulate", "balance", "--duration", "-1"], "duration"),
+    (["optimize", "reaching", "--target", "0.2", "0", "0.6", "--solver", "newton"], "newton"),
+    (["optimize", "balance"], "balance"),
+    (["bench", "control", "--rate", "7"], "control_rate"),
+])
+def test_bad_input_is_one_line_exit_2(capsys, argv, named):
+    assert tcopt(argv) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and "error" in lines[0] and named in lines[0], captured.err
+    assert "Traceback" not in captured.err and captured.out == ""
+
+
+def test_console_script():
+    """The installed `tcopt` reaches these commands through the services dispatcher."""
+    script = pathlib.Path(sys.executable).with_name("tcopt")
+    env = os.environ | {"MUJOCO_GL": "osmesa"}
+    done = subprocess.run([str(script), "simulate", "reaching", "--target", "1", "2"],
+                          capture_output=True, text=True, env=env, timeout=60)
+    assert done.returncode == 2 and "target" in done.stderr and "Traceback" not in done.stderr
