@@ -42,13 +42,25 @@ def db_url(request, tmp_path):
             yield url
 
 
+def _client(url: str, data_dir):
+    settings = Settings(data_dir=data_dir, database_url=url, api_token=TOKEN)
+    client = TestClient(create_app(settings), headers={"Authorization": f"Bearer {TOKEN}"})
+    client.app_settings = settings
+    return client
+
+
 @pytest.fixture
 def api(db_url, tmp_path):
-    """The API on a fresh database with a filesystem broker and no worker."""
-    settings = Settings(data_dir=tmp_path / "data", database_url=db_url, api_token=TOKEN)
-    app = create_app(settings)
-    with TestClient(app, headers={"Authorization": f"Bearer {TOKEN}"}) as client:
-        client.app_settings = settings
+    """The API on a fresh database of each backend, with a filesystem broker and no worker."""
+    with _client(db_url, tmp_path / "data") as client:
+        yield client
+
+
+@pytest.fixture
+def lite_api(sqlite_url, tmp_path):
+    """The API on SQLite only, for behaviour that does not depend on the database."""
+    upgrade(sqlite_url)
+    with _client(sqlite_url, tmp_path / "data") as client:
         yield client
 
 

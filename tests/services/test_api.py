@@ -34,26 +34,26 @@ def count_studies(url: str) -> int:
 
 @pytest.mark.parametrize("method,path", ENDPOINTS)
 @pytest.mark.parametrize("header", [None, "Bearer wrong", TOKEN, "Basic dGVzdA=="])
-def test_every_endpoint_but_health_needs_the_token(api, method, path, header):
+def test_every_endpoint_but_health_needs_the_token(lite_api, method, path, header):
     headers = {"Authorization": header} if header else {}
-    api.headers.pop("Authorization")
-    response = api.request(method, path, json=REACH, headers=headers)
+    lite_api.headers.pop("Authorization")
+    response = lite_api.request(method, path, json=REACH, headers=headers)
     assert response.status_code == 401
     assert response.headers["www-authenticate"] == "Bearer"
-    assert count_studies(api.app_settings.db_url) == 0
+    assert count_studies(lite_api.app_settings.db_url) == 0
 
 
-def test_unauthorised_malformed_body_is_still_401(api):
-    api.headers.pop("Authorization")
-    response = api.post(
+def test_unauthorised_malformed_body_is_still_401(lite_api):
+    lite_api.headers.pop("Authorization")
+    response = lite_api.post(
         "/studies", content=b"{not json", headers={"Content-Type": "application/json"}
     )
     assert response.status_code == 401
 
 
-def test_health_is_public(api):
-    api.headers.pop("Authorization")
-    response = api.get("/health")
+def test_health_is_public(lite_api):
+    lite_api.headers.pop("Authorization")
+    response = lite_api.get("/health")
     assert response.status_code == 200
     assert response.json() == {"status": "ok", "database": True}
 
@@ -80,21 +80,21 @@ def _loc(response) -> list[list]:
         ({**REACH, "name": "a\x00b"}, "name"),
     ],
 )
-def test_invalid_study_is_422_naming_the_field(api, body, field):
-    locs = _loc(api.post("/studies", json=body))
+def test_invalid_study_is_422_naming_the_field(lite_api, body, field):
+    locs = _loc(lite_api.post("/studies", json=body))
     assert any(field in loc or field in str(loc) for loc in locs), locs
-    assert count_studies(api.app_settings.db_url) == 0
+    assert count_studies(lite_api.app_settings.db_url) == 0
 
 
 @pytest.mark.parametrize("value", [b"NaN", b"Infinity", b"-Infinity", b"1e999"])
-def test_non_finite_target_is_422(api, value):
+def test_non_finite_target_is_422(lite_api, value):
     body = b'{"scenario": "reaching", "solver": "bo", "target": [%s, 0, 0]}' % value
-    response = api.post("/studies", content=body, headers={"Content-Type": "application/json"})
+    response = lite_api.post("/studies", content=body, headers={"Content-Type": "application/json"})
     assert ["body", "reaching", "target", 0] in _loc(response)
 
 
-def test_malformed_json_is_422(api):
-    response = api.post(
+def test_malformed_json_is_422(lite_api):
+    response = lite_api.post(
         "/studies", content=b'{"scenario": ', headers={"Content-Type": "application/json"}
     )
     assert response.status_code == 422
@@ -112,8 +112,8 @@ def test_malformed_json_is_422(api):
         ({"targets": "original", "scenario": "standing"}, "scenario"),
     ],
 )
-def test_invalid_sweep_is_422_naming_the_field(api, body, field):
-    locs = _loc(api.post("/sweeps", json=body))
+def test_invalid_sweep_is_422_naming_the_field(lite_api, body, field):
+    locs = _loc(lite_api.post("/sweeps", json=body))
     assert any(field in str(loc) for loc in locs), locs
 
 

@@ -1,0 +1,173 @@
+"""`tcopt submit`, `tcopt sweep`, `tcopt status`, `tcopt export`: the REST API from a shell."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from services.cli import CLIError
+from services.cli.http import Api
+from services.cli.render import study_lines, sweep_lines
+
+FINAL = ("done", "failed", "cancelled")
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--api", help="API URL (default: TCOPT_API_URL or the local API)")
+
+
+def _vector(text: list[str]) -> list[float]:
+    try:
+        return [float(v) for v in text]
+    except ValueError:
+        raise CLIError(f"expected three numbers, got {' '.join(text)}") from None
+
+
+def _solver_fields(args) -> dict:
+    body = {"seed": args.seed}
+    for key in ("budget", "batch_size", "name"):
+        if getattr(args, key) is not None:
+            body[key] = getattr(args, key)
+    return body
+
+
+def _progress(item: dict, sweep: bool) -> tuple[int, int]:
+    if sweep:
+        return item["progress"]["finished"], item["progress"]["studies"]
+    return item["progress"]["evaluations"], item["progress"]["budget"] or 0
+
+
+def follow(api: Api, path: str, sweep: bool, interval: float = 1.0) -> dict:
+    """Poll until the study or sweep finishes, drawing a progress bar; returns the last view."""
+    unit = "studies" if sweep else "evaluations"
+    with tqdm(unit=f" {unit}", dynamic_ncols=True, file=sys.stderr) as progress:
+        while True:
+            item = api.get(path)
+            done, total = _progress(item, sweep)
+            progress.total, progress.n = total, done
+            progress.set_description(item["state"])
+            progress.refresh()
+            if item["state"] in FINAL:
+                return item
+            time.sleep(interval)
+
+
+def _show(api: Api, kind: str, item_id: int, follow_it: bool) -> int:
+    path = f"/{kind}/{item_id}"
+    item = follow(api, path, kind == "sweeps") if follow_it else api.get(path)
+    lines = sweep_lines(item) if kind == "sweeps" else study_lines(item)
+    print("\n".join(lines))
+    return 0
+
+
+def cmd_submit(args) -> int:
+    api = Api(args.api)
+    body = {"scenario": args.scenario, "solver": args.solver, **_solver_fields(args)}
+    if args.scenario == "reaching":
+        if args.target is None:
+            raise CLIError("reaching needs --target X Y Z")
+        body["target"] = _vector(args.target)
+        if args.com_goal is not None:
+            body["com_goal"] = _vector(args.com_goal)
+    else:
+        body["support"] = args.support
+    study = api.post("/studies", body)
+    print(f"study {study['id']} submitted: {study['name']}")
+    print(f"follow it: tcopt status {study['id']} --follow")
+    return _show(api, "studies", study["id"], True) if args.follow else 0
+
+
+def parse_targets(text: str) -> str | dict | list:
+    """original | random:N[:SEED] | a JSON file holding a list of [x, y, z]."""
+    if text == "original":
+        return "original"
+    if text.startswith("random:"):
+        parts = text.split(":")[1:]
+        try:
+            n, seed = int(parts[0]), int(parts[1]) if len(parts) > 1 else 0
+        except (ValueError, IndexError):
+            raise CLIError(f"expected random:N or random:N:SEED, got {text}") from None
+        return {"random": n, "seed": seed}
+    path = Path(text)
+    if not path.is_file():
+        raise CLIError(f"--targets: {text} is neither original, random:N nor a JSON file")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise CLIError(f"--targets: {text} is not JSON ({exc})") from None
+
+
+def cmd_sweep(args) -> int:
+    api = Api(args.api)
+    body = {
+        "scenario": args.scenario,
+        "targets": parse_targets(args.targets),
+        "solvers": [s.strip() for s in args.solvers.split(",") if s.strip()],
+        **_solver_fields(args),
+    }
+    sweep = api.post("/sweeps", body)
+    print(f"sweep {sweep['id']} submitted: {len(sweep['study_ids'])} studies ({sweep['name']})")
+    print(f"follow it: tcopt status --sweep {sweep['id']} --follow")
+    return _show(api, "sweeps", sweep["id"], True) if args.follow else 0
+
+
+def cmd_status(args) -> int:
+    return _show(Api(args.api), "sweeps" if args.sweep else "studies", args.id, args.follow)
+
+
+def cmd_export(args) -> int:
+    response = Api(args.api).request(
+        "GET", f"/sweeps/{args.sweep_id}/export", params={"format": args.format}
+    )
+    if args.out:
+        Path(args.out).write_text(response.text)
+        print(f"wrote {args.out}")
+    else:
+        sys.stdout.write(response.text)
+    return 0
+
+
+def _study_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--budget", type=int, help="maximum evaluations (default: per solver)")
+    parser.add_argument("--batch-size", type=int, help="BO candidates per batch")
+    parser.add_argument("--name")
+    parser.add_argument("--follow", action="store_true", help="show progress until done")
+    _common(parser)
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("submit", help="submit one study")
+    p.add_argument("scenario", choices=["reaching", "standing"])
+    p.add_argument("--solver", choices=["bo", "cmaes"], default="bo")
+    p.add_argument("--target", nargs=3, metavar=("X", "Y", "Z"), help="reaching: hand target")
+    p.add_argument("--com-goal", nargs=3, metavar=("X", "Y", "Z"), help="reaching: CoM goal")
+    p.add_argument("--support", action="store_true", help="standing: external support")
+    _study_options(p)
+    p.set_defaults(func=cmd_submit)
+
+    p = subparsers.add_parser("sweep", help="submit one study per target and solver")
+    p.add_argument("scenario", choices=["reaching"])
+    p.add_argument("--targets", default="original", help="original | random:N[:SEED] | FILE")
+    p.add_argument("--solvers", default="bo,cmaes")
+    _study_options(p)
+    p.set_defaults(func=cmd_sweep)
+
+    p = subparsers.add_parser("status", help="state and progress of a study or a sweep")
+    p.add_argument("id", type=int)
+    p.add_argument("--sweep", action="store_true", help="ID is a sweep")
+    p.add_argument("--follow", action="store_true", help="show progress until done")
+    _common(p)
+    p.set_defaults(func=cmd_status)
+
+    p = subparsers.add_parser("export", help="one row per study of a sweep (csv or json)")
+    p.add_argument("sweep_id", type=int)
+    p.add_argument("--format", choices=["csv", "json"], default="csv")
+    p.add_argument("--out", help="file to write (default: stdout)")
+    _common(p)
+    p.set_defaults(func=cmd_export)

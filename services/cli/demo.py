@@ -1,0 +1,54 @@
+"""`tcopt demo` (what `make demo` runs): the whole service on this machine, end to end.
+
+Starts the stack on the embedded default, submits a small reaching sweep (a few of the
+seed's original targets, both solvers), prints where to look (API, dashboard, token), follows
+the sweep to its end and prints its summary: the seed's Fig. 4 numbers for these targets.
+"""
+
+from __future__ import annotations
+
+from services.cli import CLIError
+from services.cli.client import follow
+from services.cli.http import Api
+from services.cli.render import sweep_lines
+from services.cli.up import Stack, announce, run_until_interrupted, settings_from, stack_options
+
+
+def cmd_demo(args) -> int:
+    # Imported here: loading core's scenarios takes ~1.5 s, which every `tcopt` call would pay.
+    from core.scenarios.targets import original_targets
+
+    if not 1 <= args.targets <= 100:
+        raise CLIError("--targets must be in [1, 100]")
+    settings = settings_from(args)
+    token, token_file = settings.ensure_token()
+    with Stack(settings, workers=args.workers, dashboard=not args.no_dashboard) as stack:
+        print(f"tcopt demo: starting the API and {args.workers} worker(s) ...")
+        stack.start(token)
+        stack.wait_for_api()
+        announce(stack, token_file)
+        api = Api(stack.api_url, token)
+        targets = original_targets()[: args.targets].tolist()
+        sweep = api.post(
+            "/sweeps",
+            {"name": f"demo: {args.targets} original targets", "targets": targets,
+             "solvers": ["bo", "cmaes"], "budget": args.budget, "seed": 0},
+        )  # fmt: skip
+        print(f"tcopt demo: sweep {sweep['id']}, {len(sweep['study_ids'])} studies; from another "
+              f"shell: tcopt status --sweep {sweep['id']} --follow")  # fmt: skip
+        done = follow(api, f"/sweeps/{sweep['id']}", sweep=True)
+        print("\n".join(sweep_lines(done)))
+        print(f"tcopt demo: export with  tcopt export {sweep['id']} --format csv")
+        if args.keep:
+            print("tcopt demo: still running for the dashboard; Ctrl-C stops everything")
+            run_until_interrupted(stack)
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("demo", help="start the stack and run a small reaching sweep")
+    stack_options(p, workers=2)
+    p.add_argument("--targets", type=int, default=3, help="first N original targets (3)")
+    p.add_argument("--budget", type=int, default=20, help="evaluations per study (20)")
+    p.add_argument("--keep", action="store_true", help="keep the stack up after the sweep")
+    p.set_defaults(func=cmd_demo)

@@ -1,0 +1,68 @@
+"""Plain-text views of studies and sweeps for the terminal."""
+
+from __future__ import annotations
+
+from typing import Any
+
+CASES = ("reachable", "possibly_reachable", "unreachable")
+COMPONENTS = ("total", "tracking", "goal", "energy")
+
+
+def bar(done: int, total: int, width: int = 30) -> str:
+    filled = round(width * done / total) if total else 0
+    return f"[{'#' * filled}{'.' * (width - filled)}] {done}/{total}"
+
+
+def _num(value: float | None, digits: int = 3) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def study_lines(study: dict[str, Any]) -> list[str]:
+    progress = study["progress"]
+    lines = [
+        f"study {study['id']}: {study['name']}",
+        f"  {study['state']}  {bar(progress['evaluations'], progress['budget'] or 0)} "
+        f"evaluations ({progress['running']} running, {progress['queued']} queued, "
+        f"{progress['failed']} failed)",
+    ]
+    if study["reason"]:
+        lines.append(f"  reason: {study['reason']}")
+    best = study["best"]
+    if best:
+        rel = best["relative"]
+        theta = ", ".join(f"{v:.4f}" for v in best["theta"])
+        lines.append(
+            f"  best: evaluation {best['index']}, theta ({theta}), relative j_c "
+            f"{_num(rel['total'])} (tracking {_num(rel['tracking'])}, goal {_num(rel['goal'])}, "
+            f"energy {_num(rel['energy'])})"
+        )
+    if study["case"]:
+        lines.append(f"  case: {study['case']}")
+    return lines
+
+
+def _stat(cell: dict[str, float | None]) -> str:
+    if cell["mean"] is None:
+        return "-"
+    return f"{cell['mean']:.2f}+-{cell['std']:.2f}"
+
+
+def sweep_lines(sweep: dict[str, Any]) -> list[str]:
+    progress = sweep["progress"]
+    lines = [
+        f"sweep {sweep['id']}: {sweep['name']}",
+        f"  {sweep['state']}  {bar(progress['finished'], progress['studies'])} studies "
+        f"({progress['evaluations']} evaluations; {progress['failed']} failed, "
+        f"{progress['cancelled']} cancelled)",
+        "  best relative costs per solver and case (mean+-std over targets), evaluations:",
+        f"  {'solver':7}{'case':20}{'n':>4}"
+        + "".join(f"{c:>13}" for c in (*COMPONENTS, "evaluations")),
+    ]
+    for solver, cases in sweep["solver_stats"].items():
+        for case in CASES:
+            cell = cases[case]
+            lines.append(
+                f"  {solver:7}{case:20}{cell['count']:>4}"
+                + "".join(f"{_stat(cell[c]):>13}" for c in (*COMPONENTS, "evaluations"))
+            )
+    return lines

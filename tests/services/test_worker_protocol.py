@@ -1,0 +1,277 @@
+"""The worker's protocol on a real database, without physics: claim, store, advance, reap.
+
+Rollout results here are computed from theta by a smooth function instead of a simulation,
+so that the service's driving of Algorithm 1 can be compared with core's serial loop.
+"""
+
+from __future__ import annotations
+
+import threading
+from datetime import timedelta
+
+import numpy as np
+import pytest
+from sqlalchemy import select, update
+
+from core.solvers import make_solver
+from core.study import TCOStudy, run_study
+from services.settings import Settings
+from services.store.db import session_scope
+from services.store.models import Rollout, Study
+from services.store.rollouts import RolloutResult
+from services.store.studies import cancel_study, create_study, lock_study
+from services.store.types import utcnow
+from services.worker.config import make_celery
+from services.worker.dispatch import Dispatcher
+from services.worker.execute import Executor
+from services.worker.reaper import reap
+
+TARGET = [0.36, -0.23, 0.5]
+OPTIMUM = np.array([0.03, -0.1, 0.43])
+
+
+def j_c(theta) -> float:
+    return 1.0 + 40.0 * float(np.sum((np.asarray(theta) - OPTIMUM) ** 2))
+
+
+def result(theta, failed: bool = False) -> RolloutResult:
+    cost = j_c(theta)
+    return RolloutResult(
+        failed=failed,
+        error="RuntimeError: broken on purpose" if failed else None,
+        cost={"tracking": {"com": cost / 4, "r_hand": cost / 4}, "goal": {"com": cost / 4,
+              "r_hand": cost / 8}, "energy": cost / 8, "t_end": 1.0, "j_c": cost},
+        attained=cost < 1.5,
+        wall_s=0.01,
+    )  # fmt: skip
+
+
+@pytest.fixture
+def executor(db_url, tmp_path):
+    settings = Settings(data_dir=tmp_path, database_url=db_url, max_failures=3,
+                        lease_timeout_s=5, requeue_after_s=5)  # fmt: skip
+    return Executor(settings, Dispatcher(make_celery(settings)))
+
+
+def new_study(executor: Executor, solver: str = "cmaes", budget: int = 15, **params) -> int:
+    with session_scope(executor.url, write=True) as session:
+        study = create_study(
+            session, name="t", scenario="reaching", params={"target": TARGET, **params},
+            solver=solver, solver_options={}, seed=3, budget=budget,
+        )  # fmt: skip
+        return study.id
+
+
+def queued(executor: Executor, study_id: int) -> list[int]:
+    with session_scope(executor.url) as session:
+        return list(session.scalars(select(Rollout.id).where(
+            Rollout.study_id == study_id, Rollout.state == "queued").order_by(Rollout.index)))
+
+
+def drive(executor: Executor, study_id: int, fails=lambda index: False) -> None:
+    """Run every queued rollout the way workers do, until the study stops asking."""
+    executor.start(study_id)
+    while ids := queued(executor, study_id):
+        for rollout_id in ids:
+            with session_scope(executor.url, write=True) as session:
+                job = executor._claim(session, rollout_id)
+            while job is not None:
+                job = executor._store(job, result(job.theta, fails(job.index)))
+
+
+def rows(executor: Executor, study_id: int) -> tuple[Study, list[Rollout]]:
+    with session_scope(executor.url) as session:
+        study = session.get(Study, study_id)
+        return study, list(study.rollouts)
+
+
+def serial(study: Study, fails=lambda index: False):
+    """The same study run by core's own serial loop."""
+    solver = make_solver(study.solver, np.array(study.lower), np.array(study.upper),
+                         np.array(study.theta0), study.seed)  # fmt: skip
+    tco = TCOStudy(solver, np.array(study.theta0), budget=study.budget)
+    index = iter(range(10**6))
+
+    def evaluate(theta):
+        return (None if fails(next(index)) else j_c(theta)), None
+
+    return run_study(tco, evaluate)
+
+
+@pytest.mark.parametrize("solver", ["cmaes", "bo"])
+def test_service_drives_algorithm_1_like_the_serial_loop(executor, solver):
+    study_id = new_study(executor, solver, budget=15 if solver == "cmaes" else 8)
+    drive(executor, study_id)
+    study, rollouts = rows(executor, study_id)
+    expected = serial(study)
+    assert study.state == "done" and study.reason == expected.reason
+    assert [r.index for r in rollouts] == list(range(len(expected.history)))
+    for row, evaluation in zip(rollouts, expected.history, strict=True):
+        assert np.allclose(row.theta, evaluation.theta)
+        assert row.state == "done" and row.attempts == 1
+    assert study.best_index == expected.best_index
+    assert rollouts[0].rel_total == 1.0
+    assert rollouts[1].rel_total == pytest.approx(j_c(rollouts[1].theta) / j_c(rollouts[0].theta))
+    if solver == "cmaes":
+        assert {r.generation for r in rollouts[1:8]} == {1}  # a whole generation at once
+    assert study.case in ("reachable", "possibly_reachable", "unreachable")
+    assert queued(executor, study_id) == []
+
+
+def test_a_result_written_twice_is_stored_once(executor):
+    study_id = new_study(executor, budget=8)
+    executor.start(study_id)
+    [first] = queued(executor, study_id)
+    with session_scope(executor.url, write=True) as session:
+        job = executor._claim(session, first)
+    mine = executor._store(job, result(job.theta))
+    assert mine is not None  # this worker went on with the next generation's first rollout
+    assert executor._store(job, result(job.theta)) is None  # the duplicate changes nothing
+    executor.run(first)  # a redelivered message: nothing to claim
+    _, rollouts = rows(executor, study_id)
+    assert [r.index for r in rollouts] == list(range(8))
+    assert [r.state for r in rollouts].count("done") == 1
+
+
+def test_failed_rollouts_are_penalised_and_the_study_goes_on(executor):
+    fails = {2, 5}.__contains__
+    study_id = new_study(executor, budget=15)
+    drive(executor, study_id, fails)
+    study, rollouts = rows(executor, study_id)
+    expected = serial(study, fails)
+    assert study.state == "done"
+    assert len(rollouts) == len(expected.history)
+    assert [r.index for r in rollouts if r.state == "failed"] == [2, 5]
+    assert rollouts[2].error == "RuntimeError: broken on purpose"
+
+
+def test_a_study_whose_rollouts_keep_failing_ends_failed(executor):
+    study_id = new_study(executor, budget=30)
+    drive(executor, study_id, fails=lambda index: index > 0)
+    study, rollouts = rows(executor, study_id)
+    assert study.state == "failed"
+    assert study.reason.startswith("failed: the last 7 rollouts all failed")
+    assert "broken on purpose" in study.reason
+    assert len(rollouts) == 8
+
+
+def test_a_failed_original_fails_the_study(executor):
+    study_id = new_study(executor)
+    drive(executor, study_id, fails=lambda index: True)
+    study, rollouts = rows(executor, study_id)
+    assert study.state == "failed" and "original rollout" in study.reason
+    assert len(rollouts) == 1
+
+
+def test_bad_scenario_parameters_fail_the_study_at_start(executor):
+    study_id = new_study(executor, control_rate=7)
+    executor.start(study_id)
+    study, rollouts = rows(executor, study_id)
+    assert study.state == "failed" and "control_rate" in study.reason
+    assert rollouts == []
+
+
+def test_cancel_stops_the_study(executor):
+    study_id = new_study(executor, budget=15)
+    executor.start(study_id)
+    [first] = queued(executor, study_id)
+    with session_scope(executor.url, write=True) as session:
+        job = executor._claim(session, first)
+        cancel_study(session, session.get(Study, study_id))
+    assert executor._store(job, result(job.theta)) is None  # stored, but no advancement
+    study, rollouts = rows(executor, study_id)
+    assert study.state == "cancelled" and [r.state for r in rollouts] == ["done"]
+
+
+def test_concurrent_results_advance_the_study_once(executor):
+    study_id = new_study(executor, budget=22)
+    drive_until = 8  # original and the first generation (7) are queued and claimed
+    executor.start(study_id)
+    [first] = queued(executor, study_id)
+    with session_scope(executor.url, write=True) as session:
+        job = executor._claim(session, first)
+    nxt = executor._store(job, result(job.theta))
+    jobs = [nxt]
+    for rollout_id in queued(executor, study_id):
+        with session_scope(executor.url, write=True) as session:
+            jobs.append(executor._claim(session, rollout_id))
+    assert len(jobs) == drive_until - 1
+    barrier = threading.Barrier(len(jobs))
+    mine = []
+
+    def finish(job):
+        barrier.wait()
+        mine.append(executor._store(job, result(job.theta)))
+
+    threads = [threading.Thread(target=finish, args=(j,)) for j in jobs]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    _, rollouts = rows(executor, study_id)
+    assert [r.index for r in rollouts] == list(range(15))  # one new generation, not several
+    assert sum(j is not None for j in mine) == 1
+
+
+def _age(executor, column, ids, seconds: float) -> None:
+    with session_scope(executor.url, write=True) as session:
+        session.execute(update(Rollout).where(Rollout.id.in_(ids))
+                        .values({column: utcnow() - timedelta(seconds=seconds)}))  # fmt: skip
+
+
+def test_reaper_requeues_then_fails_lost_rollouts(executor):
+    settings, dispatcher = executor.settings, executor.dispatcher
+    study_id = new_study(executor, budget=8)
+    executor.start(study_id)
+    [first] = queued(executor, study_id)
+    before = dispatcher.queue_size()
+    for attempt in range(1, settings.max_attempts + 1):
+        with session_scope(executor.url, write=True) as session:
+            assert executor._claim(session, first).index == 0
+        assert reap(settings, dispatcher).requeued == []  # the lease is fresh
+        _age(executor, Rollout.heartbeat_at, [first], 60)
+        report = reap(settings, dispatcher)
+        if attempt < settings.max_attempts:
+            assert report.requeued == [first]
+            assert dispatcher.queue_size() == before + attempt
+    assert report.failed == [first]
+    study, rollouts = rows(executor, study_id)
+    assert rollouts[0].state == "failed" and "worker lost on each of 3 attempts" in (
+        rollouts[0].error
+    )
+    assert study.state == "failed" and "original rollout" in study.reason  # it advanced
+
+
+def test_reaper_cancels_lost_rollouts_of_a_cancelled_study(executor):
+    study_id = new_study(executor)
+    executor.start(study_id)
+    [first] = queued(executor, study_id)
+    with session_scope(executor.url, write=True) as session:
+        executor._claim(session, first)
+        cancel_study(session, lock_study(session, study_id))
+    _age(executor, Rollout.heartbeat_at, [first], 60)
+    reap(executor.settings, executor.dispatcher)
+    _, rollouts = rows(executor, study_id)
+    assert rollouts[0].state == "cancelled"
+
+
+def test_reaper_resends_lost_messages_only_when_the_queue_is_empty(executor, tmp_path):
+    settings, dispatcher = executor.settings, executor.dispatcher
+    study_id = new_study(executor)
+    executor.start(study_id)
+    [first] = queued(executor, study_id)
+    _age(executor, Rollout.enqueued_at, [first], 60)
+    assert reap(settings, dispatcher).resent == []  # its message is still on the broker
+    for message in (settings.broker_folder / "queue").glob("*.msg"):
+        message.unlink()  # what a broker restart without persistence does
+    assert reap(settings, dispatcher).resent == [first]
+    assert dispatcher.queue_size() == 1
+    assert reap(settings, dispatcher).resent == []  # enqueued just now
+
+
+def test_reaper_restarts_studies_whose_start_message_was_lost(executor):
+    study_id = new_study(executor)
+    with session_scope(executor.url, write=True) as session:
+        session.execute(update(Study).values(updated_at=utcnow() - timedelta(seconds=60)))
+    assert reap(executor.settings, executor.dispatcher).restarted == [study_id]
+    assert executor.dispatcher.queue_size() == 1
