@@ -47,25 +47,23 @@ class Contact:
             self._neg_wrench_map[3:, 3 * k:3 * k + 3] = -_skew(p)
         self.friction_rows = _friction_rows(len(self.points), mu - margin, faces)
 
-    def fill(self, kin: Kinematics, J: np.ndarray, rhs: np.ndarray, base_forces: np.ndarray,
+    def fill(self, kin: Kinematics, J: np.ndarray, drift: np.ndarray, base_forces: np.ndarray,
              joint_forces: np.ndarray) -> None:
-        """Write this tick's hold equality J qdd = rhs (rhs = -Jdot v - k v: zero contact
-        acceleration, slip damped) and minus the generalised force of the point forces,
-        -J_points^T, split into its base rows (6 x n_force) and joint rows (nj x n_force)."""
+        """Write this tick's held motion: its Jacobian J and drift Jdot v (the equality is
+        J qdd = -Jdot v - hold_gain J v: zero contact acceleration, slip damped), and minus the
+        generalised force of the point forces, -J_points^T, split into its base rows
+        (6 x n_force) and joint rows (nj x n_force)."""
         if self.surface:
             jac = kin.jacobian(self.frame_id, LOCAL)
             J[:] = jac
-            np.multiply(kin.velocity(self.frame_id, LOCAL).vector, -self.hold_gain, out=rhs)
-            rhs -= kin.drift(self.frame_id, LOCAL).vector
+            drift[:] = kin.drift(self.frame_id, LOCAL).vector
             np.matmul(jac[:, :6].T, self._neg_wrench_map, out=base_forces)
             np.matmul(jac[:, 6:].T, self._neg_wrench_map, out=joint_forces)
         else:
             jac = kin.jacobian(self.frame_id, WORLD_ALIGNED)[:3]
             held = self._held
             J[:] = jac[held]
-            vel = kin.velocity(self.frame_id, WORLD_ALIGNED).linear
-            drift = kin.drift(self.frame_id, WORLD_ALIGNED).linear
-            rhs[:] = (-drift - self.hold_gain * vel)[held]
+            drift[:] = kin.drift(self.frame_id, WORLD_ALIGNED).linear[held]
             np.negative(jac[:, :6].T, out=base_forces)
             np.negative(jac[:, 6:].T, out=joint_forces)
 

@@ -85,13 +85,14 @@ class WholeBodyController:
             rs = slice(start, start + task.dim)
             self._kp[rs], self._kd[rs] = task.kp, task.kd
             J = self._J[rs] if task.selection is None else None
-            self._measures.append((task.measure, J, self._x[rs], self._xd[rs], self._drift[rs]))
+            self._measures.append((task.measure, J, self._x[rs], self._drift[rs]))
             if task.selection is not None:
                 self._diag[task.selection] += task.weight
-                self._selections.append((task.selection, task.weight, self._err[rs]))
+                self._selections.append((task.selection, task.weight, self._err[rs],
+                                         self._xd[rs]))
             start += task.dim
         self._w_dense = np.concatenate([np.full(t.dim, t.weight) for t in dense])[:, None]
-        self._err_dense = self._err[:n_dense]
+        self._err_dense, self._xd_dense = self._err[:n_dense], self._xd[:n_dense]
 
     def _bounds_constants(self) -> None:
         """qdd bounds from limits over T = LIMIT_HORIZON, as affine maps of (q, v):
@@ -123,13 +124,18 @@ class WholeBodyController:
         self.l_box = np.full(n, -INF)
         self.u_box = np.full(n, INF)
         self._fills = []
+        self._hold_drift, self._hold_vel = np.zeros(n_hold), np.zeros(n_hold)
+        self._hold_gain = np.concatenate([np.full(c.n_hold, c.hold_gain) for c in active]
+                                         or [np.zeros(0)])
         row, fric, col = 6, nj, nv
         for c in active:
             k, cols = c.friction_rows.shape[0], slice(col, col + c.n_force)
             self.C[fric:fric + k, cols] = c.friction_rows
             self._fills.append((c.fill, self.A[row:row + c.n_hold, :nv],
-                                self.b[row:row + c.n_hold], self.A[:6, cols], self.C[:nj, cols]))
+                                self._hold_drift[row - 6:row - 6 + c.n_hold], self.A[:6, cols],
+                                self.C[:nj, cols]))
             row, fric, col = row + c.n_hold, fric + k, col + c.n_force
+        self._A_hold, self._b_hold = self.A[6:, :nv], self.b[6:]
         self._H_qq, self._g_q = self.H[:nv, :nv], self.g[:nv]
         self._H_diag = self.H.reshape(-1)[: nv * (n + 1): n + 1]
         self._A_M, self._C_M, self._C_tau = self.A[:6, :nv], self.C[:nj, :nv], self.C[:nj]
@@ -167,11 +173,17 @@ class WholeBodyController:
     def build(self) -> None:
         """Write the QP matrices for the current tick in place."""
         kin = self.kin
-        for measure, J, x, xd, drift in self._measures:
-            measure(kin, J, x, xd, drift)
-        self._task_costs()
-        for fill, J, rhs, base_forces, joint_forces in self._fills:
-            fill(kin, J, rhs, base_forces, joint_forces)
+        for measure, J, x, drift in self._measures:
+            measure(kin, J, x, drift)
+        self._task_costs(kin.v)
+        for fill, J, drift, base_forces, joint_forces in self._fills:
+            fill(kin, J, drift, base_forces, joint_forces)
+        # Contacts held: J qdd = -(Jdot v + k J v).
+        vel = self._hold_vel
+        np.matmul(self._A_hold, kin.v, out=vel)
+        vel *= self._hold_gain
+        vel += self._hold_drift
+        np.negative(vel, out=self._b_hold)
         M, h = kin.M, kin.h
         h_j = h[6:]
         np.copyto(self._A_M, M[:6])
@@ -181,15 +193,19 @@ class WholeBodyController:
         np.subtract(self._tau_max, h_j, out=self._u_tau)
         self._acceleration_bounds(kin.q[7:], kin.v[6:])
 
-    def _task_costs(self) -> None:
+    def _task_costs(self, v: np.ndarray) -> None:
         """H_qq = J_d^T W J_d + diag, g_q = J_d^T W e (+ w e on selections), with the negated
-        PD residual e = kp (x - x_ref) + kd (xd - v_ref) + drift - a_ref for all tasks at once."""
+        PD residual e = kp (x - x_ref) + kd (xd - v_ref) + drift - a_ref for all tasks at once
+        (task velocities xd = J v)."""
         ref_pos, ref_vel, ref_acc = self._ref
         tasks = self._ordered
         np.concatenate([t.ref_pos for t in tasks], out=ref_pos)
         np.concatenate([t.ref_vel for t in tasks], out=ref_vel)
         np.concatenate([t.ref_acc for t in tasks], out=ref_acc)
         err, err_d = self._err, self._err_d
+        np.matmul(self._J, v, out=self._xd_dense)
+        for selection, _, _, xd in self._selections:
+            np.copyto(xd, v[selection])
         np.subtract(self._x, ref_pos, out=err)
         err *= self._kp
         np.subtract(self._xd, ref_vel, out=err_d)
@@ -200,8 +216,8 @@ class WholeBodyController:
         np.multiply(self._J, self._w_dense, out=self._WJ)
         np.matmul(self._J.T, self._WJ, out=self._H_qq)
         self._H_diag += self._diag
-        np.matmul(self._WJ.T, self._err_dense, out=self._g_q)
-        for selection, weight, e in self._selections:
+        np.dot(self._err_dense, self._WJ, out=self._g_q)
+        for selection, weight, e, _ in self._selections:
             self._g_q[selection] += weight * e
 
     def _acceleration_bounds(self, qj: np.ndarray, vj: np.ndarray) -> None:

@@ -3,9 +3,10 @@
 Servoing is a feedforward PD on the task reference: a_des = a_ref + kp (x_ref - x) + kd (v_ref - v)
 with kd = 2 sqrt(kp) (critical damping) unless given.
 
-A task `measure`s J, x, v and Jdot v into arrays it is handed; the controller hands it views
-of its stacked buffers and servos every task in one vectorised expression (a tick has no time
-for per-task numpy temporaries). `rows` gives the same rows for one task on its own.
+A task `measure`s J, x and Jdot v into arrays it is handed (its velocity is J v); the
+controller hands it views of its stacked buffers and servos every task in one vectorised
+expression (a tick has no time for per-task numpy temporaries). `rows` gives the same rows for
+one task on its own.
 """
 
 from __future__ import annotations
@@ -42,21 +43,20 @@ class Task:
     def servo(self, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
         return self.ref_acc + self.kp * (self.ref_pos - pos) + self.kd * (self.ref_vel - vel)
 
-    def measure(self, kin: Kinematics, J, x: np.ndarray, xd: np.ndarray,
-                drift: np.ndarray) -> None:
-        """Write this tick's J (dim x nv), position x, velocity xd and drift Jdot v."""
+    def measure(self, kin: Kinematics, J, x: np.ndarray, drift: np.ndarray) -> None:
+        """Write this tick's J (dim x nv), position x and drift Jdot v."""
         raise NotImplementedError
 
     def rows(self, kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
         """(J, a_des - Jdot v) for the current tick."""
         J = np.zeros((self.dim, kin.nv))
-        x, xd, drift = np.zeros(self.dim), np.zeros(self.dim), np.zeros(self.dim)
+        x, drift = np.zeros(self.dim), np.zeros(self.dim)
         if self.selection is None:
-            self.measure(kin, J, x, xd, drift)
+            self.measure(kin, J, x, drift)
         else:
-            self.measure(kin, None, x, xd, drift)
+            self.measure(kin, None, x, drift)
             J[:, self.selection] = np.eye(self.dim)
-        return J, self.servo(x, xd) - drift
+        return J, self.servo(x, J @ kin.v) - drift
 
     def position(self, kin: Kinematics) -> np.ndarray:
         raise NotImplementedError
@@ -65,10 +65,9 @@ class Task:
 class CoMTask(Task):
     dim = 3
 
-    def measure(self, kin, J, x, xd, drift):
+    def measure(self, kin, J, x, drift):
         J[:] = kin.com_jacobian()
         x[:] = kin.com()
-        xd[:] = kin.com_velocity()
         drift[:] = kin.com_drift()
 
     def position(self, kin):
@@ -87,11 +86,10 @@ class FramePositionTask(Task):
         contiguous = axes == tuple(range(axes[0], axes[0] + len(axes)))
         self.axes = slice(axes[0], axes[0] + len(axes)) if contiguous else np.array(axes)
 
-    def measure(self, kin, J, x, xd, drift):
+    def measure(self, kin, J, x, drift):
         axes = self.axes
         J[:] = kin.jacobian(self.frame_id)[axes]
         x[:] = kin.placement(self.frame_id).translation[axes]
-        xd[:] = kin.velocity(self.frame_id).linear[axes]
         drift[:] = kin.drift(self.frame_id).linear[axes]
 
     def position(self, kin):
@@ -116,10 +114,9 @@ class FrameOrientationTask(Task):
         self.ref_rotation = np.array(rotation, float)
         super().set_reference(np.zeros(3), vel, acc)
 
-    def measure(self, kin, J, x, xd, drift):
+    def measure(self, kin, J, x, drift):
         J[:] = kin.jacobian(self.frame_id)[3:]
         np.negative(pin.log3(self.ref_rotation @ kin.placement(self.frame_id).rotation.T), out=x)
-        xd[:] = kin.velocity(self.frame_id).angular
         drift[:] = kin.drift(self.frame_id).angular
 
     def position(self, kin):
@@ -134,9 +131,8 @@ class PostureTask(Task):
         super().__init__("posture", weight, kp, kd)
         self.selection = slice(6, robot.nv)
 
-    def measure(self, kin, J, x, xd, drift):
+    def measure(self, kin, J, x, drift):
         x[:] = kin.q[7:]
-        xd[:] = kin.v[6:]
         drift[:] = 0.0
 
     def position(self, kin):
