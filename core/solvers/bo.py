@@ -27,9 +27,11 @@ more under load. In 3-D 2000 points leave ~10 candidates within 1 cm of any poin
 class BayesianOptimization(Solver):
     """GP-based BO over the box.
 
-    The first point told is the original waypoint (the study tells it before asking), so
-    ``n_initial_points`` (points skopt draws at random before using its GP) defaults to 1: the
-    original itself, and no random points. If nothing has been told, ``ask`` starts with x0.
+    The first point told is the original waypoint (the study tells it before asking).
+    ``n_initial_points`` (points told before skopt uses its GP, the original included) defaults
+    to 4: with the original alone the GP's first proposals fall back next to it and eq. 14 stops
+    the study after two rollouts; three random points first give the model a shape. If nothing
+    has been told, ``ask`` starts with x0.
     Batches come from skopt's constant-liar strategy (``cl_min``).
     """
 
@@ -41,7 +43,7 @@ class BayesianOptimization(Solver):
         seed: int,
         acquisition: str = "LCB",
         batch_size: int = 1,
-        n_initial_points: int = 1,
+        n_initial_points: int = 4,
     ) -> None:
         super().__init__(lower, upper, x0, seed)
         if acquisition not in ACQUISITIONS:
