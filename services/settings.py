@@ -34,6 +34,7 @@ class Settings(BaseSettings):
     dashboard_host: str = "127.0.0.1"
     dashboard_port: int = 8080
     worker_concurrency: int = Field(default=1, ge=1)
+    queue: str = Field(default="tcopt", description="Broker queue of the tasks.")
     # Lease: a running rollout whose heartbeat is older than lease_timeout_s is re-queued.
     heartbeat_s: float = Field(default=5.0, gt=0)
     lease_timeout_s: float = Field(default=30.0, gt=0)

@@ -6,6 +6,7 @@ message and the reaper can race freely: only one of them wins, the others change
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any
@@ -31,6 +32,17 @@ class RolloutResult:
     wall_s: float | None = None
     summary: dict[str, Any] | None = None
     replay: bytes | None = None
+
+
+def finite(value: Any) -> Any:
+    """JSON-safe copy: non-finite floats (strict JSON and PostgreSQL's json have none) -> None."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite(v) for v in value]
+    return value
 
 
 def add_candidates(
@@ -115,7 +127,7 @@ def record(
     stored = session.execute(
         update(Rollout)
         .where(Rollout.id == rollout.id, Rollout.state.in_(ROLLOUT_PENDING))
-        .values(**values)
+        .values(**finite(values))
     )
     if stored.rowcount != 1:
         return False

@@ -10,8 +10,6 @@ from celery import Celery
 
 from services.settings import Settings
 
-QUEUE = "tcopt"
-
 
 def broker_options(settings: Settings) -> dict:
     if settings.broker.startswith("filesystem"):
@@ -35,7 +33,7 @@ def make_celery(settings: Settings) -> Celery:
     app.conf.update(
         broker_transport_options=broker_options(settings),
         broker_connection_retry_on_startup=True,
-        task_default_queue=QUEUE,
+        task_default_queue=settings.queue,
         task_acks_late=True,
         task_reject_on_worker_lost=True,
         task_ignore_result=True,

@@ -8,8 +8,6 @@ import logging
 from celery import Celery
 from kombu.exceptions import KombuError
 
-from services.worker.config import QUEUE
-
 RUN_ROLLOUT = "tcopt.run_rollout"
 ADVANCE_STUDY = "tcopt.advance_study"
 
@@ -28,7 +26,7 @@ class Dispatcher:
         try:
             with self.celery.producer_or_acquire() as producer:
                 for item in ids:
-                    self.celery.send_task(name, args=[item], queue=QUEUE, producer=producer)
+                    self.celery.send_task(name, args=[item], producer=producer)
         except (KombuError, OSError) as exc:
             log.warning(
                 "broker unavailable, %d %s task(s) left to the reaper: %s", len(ids), name, exc
@@ -45,4 +43,5 @@ class Dispatcher:
     def queue_size(self) -> int:
         """Messages waiting in the broker (not those reserved by workers)."""
         with self.celery.connection_for_read() as connection:
-            return connection.default_channel.queue_declare(queue=QUEUE).message_count
+            queue = self.celery.conf.task_default_queue
+            return connection.default_channel.queue_declare(queue=queue).message_count

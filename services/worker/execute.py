@@ -8,7 +8,6 @@ scenario is warm in this process and no broker round trip is needed); the others
 from __future__ import annotations
 
 import logging
-import math
 import os
 import socket
 import time
@@ -90,11 +89,10 @@ def _reference(job: Job, result: RolloutResult, original: Rollout | None) -> dic
 
 
 def relative(cost: dict | None, reference: dict | None) -> dict | None:
-    """Costs relative to the original rollout's (eq. 13), per component; inf becomes None."""
+    """Costs relative to the original rollout's (eq. 13), per component."""
     if cost is None or reference is None:
         return None
-    ratios = relative_costs(CostBreakdown.from_dict(cost), CostBreakdown.from_dict(reference))
-    return {k: (v if math.isfinite(v) else None) for k, v in ratios.items()}
+    return relative_costs(CostBreakdown.from_dict(cost), CostBreakdown.from_dict(reference))
 
 
 class Executor:

@@ -18,7 +18,7 @@ from services.store.models import Rollout, Study
 
 CAPACITY = 512
 
-Finished = dict[int, tuple[list[float], float | None]]
+Finished = dict[int, tuple[list[float], float | None, str | None]]
 
 
 def fresh_study(study: Study) -> TCOStudy:
@@ -31,9 +31,9 @@ def fresh_study(study: Study) -> TCOStudy:
 
 
 def finished_of(rollouts: list[Rollout]) -> Finished:
-    """What each finished rollout tells the study: its j_c, or None for a failure."""
+    """What each finished rollout tells the study: its j_c, or None and the error."""
     return {
-        r.index: (r.theta, r.j_c if r.state == "done" else None)
+        r.index: (r.theta, r.j_c, None) if r.state == "done" else (r.theta, None, r.error)
         for r in rollouts
         if r.state in ("done", "failed")
     }
@@ -47,13 +47,13 @@ def catch_up(tco: TCOStudy, finished: Finished) -> list[Candidate]:
         if not known:
             return batch
         for candidate in known:
-            theta, j_c = finished[candidate.index]
+            theta, j_c, error = finished[candidate.index]
             if np.linalg.norm(np.asarray(theta) - candidate.theta) > THETA_MATCH:
                 raise ValueError(
                     f"evaluation {candidate.index} was {theta} but the study asks "
                     f"{candidate.theta.tolist()}: solver state does not match the stored history"
                 )
-            tco.tell(candidate.index, j_c)
+            tco.tell(candidate.index, j_c, error=error)
 
 
 class StudyCache:

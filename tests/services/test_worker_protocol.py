@@ -275,3 +275,17 @@ def test_reaper_restarts_studies_whose_start_message_was_lost(executor):
         session.execute(update(Study).values(updated_at=utcnow() - timedelta(seconds=60)))
     assert reap(executor.settings, executor.dispatcher).restarted == [study_id]
     assert executor.dispatcher.queue_size() == 1
+
+
+def test_non_finite_numbers_are_stored_as_null(executor):
+    study_id = new_study(executor, budget=8)
+    executor.start(study_id)
+    [first] = queued(executor, study_id)
+    with session_scope(executor.url, write=True) as session:
+        job = executor._claim(session, first)
+    base = result(job.theta)
+    odd = RolloutResult(failed=False, cost=base.cost, wall_s=0.0,
+                        summary={"rtf": float("inf"), "com_final": [float("nan"), 0.0, 1.0]})
+    executor._store(job, odd)
+    _, rollouts = rows(executor, study_id)
+    assert rollouts[0].summary == {"rtf": None, "com_final": [None, 0.0, 1.0]}
