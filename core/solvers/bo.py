@@ -29,10 +29,10 @@ class BayesianOptimization(Solver):
 
     The first point told is the original waypoint (the study tells it before asking).
     ``n_initial_points`` (points told before skopt uses its GP, the original included) defaults
-    to 4: with the original alone the GP's first proposals fall back next to it and eq. 14 stops
-    the study after two rollouts; three random points first give the model a shape. If nothing
-    has been told, ``ask`` starts with x0.
-    Batches come from skopt's constant-liar strategy (``cl_min``).
+    to 4: with the original alone the GP's first proposals fall back next to it (the original
+    goal lies 1 cm under the box top) and eq. 14 stops the study after two rollouts; three
+    random points first give the model a shape. If nothing has been told, ``ask`` starts with
+    x0. Batches come from skopt's constant-liar strategy (``cl_min``).
     """
 
     def __init__(
