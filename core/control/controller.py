@@ -73,26 +73,26 @@ class WholeBodyController:
         n_dense = sum(t.dim for t in dense)
         self._J = np.zeros((n_dense, nv))
         self._WJ = np.zeros((n_dense, nv))
-        self._x, self._xd, self._drift = np.zeros(rows), np.zeros(rows), np.zeros(rows)
-        self._err, self._err_d = np.zeros(rows), np.zeros(rows)
+        # Rows of X: position x, velocity xd; of R: the references; of K: kp, kd.
+        self._X, self._R, self._K = np.zeros((2, rows)), np.zeros((3, rows)), np.zeros((2, rows))
+        self._D = np.zeros((2, rows))
+        self._drift, self._err = np.zeros(rows), np.zeros(rows)
         self._ordered = dense + selections
-        self._ref = np.zeros(rows), np.zeros(rows), np.zeros(rows)
-        self._kp, self._kd = np.zeros(rows), np.zeros(rows)
         self._measures, self._selections = [], []
         self._diag = np.full(nv, REG_QDD)
         start = 0
         for task in dense + selections:
             rs = slice(start, start + task.dim)
-            self._kp[rs], self._kd[rs] = task.kp, task.kd
+            self._K[:, rs] = [[task.kp], [task.kd]]
             J = self._J[rs] if task.selection is None else None
-            self._measures.append((task.measure, J, self._x[rs], self._drift[rs]))
+            self._measures.append((task.measure, J, self._X[0, rs], self._drift[rs]))
             if task.selection is not None:
                 self._diag[task.selection] += task.weight
                 self._selections.append((task.selection, task.weight, self._err[rs],
-                                         self._xd[rs]))
+                                         self._X[1, rs]))
             start += task.dim
         self._w_dense = np.concatenate([np.full(t.dim, t.weight) for t in dense])[:, None]
-        self._err_dense, self._xd_dense = self._err[:n_dense], self._xd[:n_dense]
+        self._err_dense, self._xd_dense = self._err[:n_dense], self._X[1, :n_dense]
 
     def _bounds_constants(self) -> None:
         """qdd bounds from limits over T = LIMIT_HORIZON, as affine maps of (q, v):
@@ -197,22 +197,16 @@ class WholeBodyController:
         """H_qq = J_d^T W J_d + diag, g_q = J_d^T W e (+ w e on selections), with the negated
         PD residual e = kp (x - x_ref) + kd (xd - v_ref) + drift - a_ref for all tasks at once
         (task velocities xd = J v)."""
-        ref_pos, ref_vel, ref_acc = self._ref
-        tasks = self._ordered
-        np.concatenate([t.ref_pos for t in tasks], out=ref_pos)
-        np.concatenate([t.ref_vel for t in tasks], out=ref_vel)
-        np.concatenate([t.ref_acc for t in tasks], out=ref_acc)
-        err, err_d = self._err, self._err_d
+        R, D, err = self._R, self._D, self._err
+        np.concatenate([t.reference for t in self._ordered], axis=1, out=R)
         np.matmul(self._J, v, out=self._xd_dense)
         for selection, _, _, xd in self._selections:
             np.copyto(xd, v[selection])
-        np.subtract(self._x, ref_pos, out=err)
-        err *= self._kp
-        np.subtract(self._xd, ref_vel, out=err_d)
-        err_d *= self._kd
-        err += err_d
+        np.subtract(self._X, R[:2], out=D)
+        D *= self._K
+        np.add(D[0], D[1], out=err)
         err += self._drift
-        err -= ref_acc
+        err -= R[2]
         np.multiply(self._J, self._w_dense, out=self._WJ)
         np.matmul(self._J.T, self._WJ, out=self._H_qq)
         self._H_diag += self._diag

@@ -31,9 +31,9 @@ class Task:
     def __init__(self, name: str, weight: float, kp: float, kd: float | None = None):
         self.name, self.weight, self.kp = name, float(weight), float(kp)
         self.kd = 2.0 * math.sqrt(kp) if kd is None else float(kd)
-        self.ref_pos = np.zeros(self.dim)
-        self.ref_vel = np.zeros(self.dim)
-        self.ref_acc = np.zeros(self.dim)
+        self.reference = np.zeros((3, self.dim))
+        """Rows: position, velocity, acceleration; ref_pos, ref_vel and ref_acc are its rows."""
+        self.ref_pos, self.ref_vel, self.ref_acc = self.reference
 
     def set_reference(self, pos, vel=None, acc=None) -> None:
         self.ref_pos[:] = pos
