@@ -53,3 +53,9 @@ def upgrade(url: str) -> None:
         finally:
             connection.execute(text("SELECT pg_advisory_unlock(:k)"), {"k": _ADVISORY_KEY})
             connection.commit()
+
+
+if __name__ == "__main__":  # `python -m services.store.migrate`: the compose migration step
+    from services.settings import get_settings
+
+    upgrade(get_settings().db_url)
