@@ -95,13 +95,14 @@ class WholeBodyController:
         self._err_dense, self._xd_dense = self._err[:n_dense], self._X[1, :n_dense]
 
     def _bounds_constants(self) -> None:
-        """qdd bounds from limits over T = LIMIT_HORIZON, as affine maps of (q, v):
-        position: 2 (q_lim - q - v T) / T^2, velocity: (+-v_max - v) / T."""
+        """qdd bounds from limits over T = LIMIT_HORIZON, as affine maps of (q, v), lower and
+        upper stacked: position 2 (q_lim - q - v T) / T^2, velocity (+-v_max - v) / T."""
         robot, T = self.robot, LIMIT_HORIZON
-        self._c_q, self._c_v = 2 / T**2, 2 / T
-        self._lower_acc, self._upper_acc = self._c_q * robot.lower, self._c_q * robot.upper
-        self._vmax_T = robot.velocity_limit / T
-        self._tmp = np.zeros(robot.nj), np.zeros(robot.nj)
+        self._c_q, self._c_v = -2 / T**2, -2 / T
+        self._position_limits = np.vstack([robot.lower, robot.upper]) * 2 / T**2
+        self._velocity_limits = np.vstack([-robot.velocity_limit, robot.velocity_limit]) / T
+        self._P, self._V = np.zeros((2, robot.nj)), np.zeros((2, robot.nj))
+        self._a, self._b = np.zeros(robot.nj), np.zeros(robot.nj)
 
     def _allocate(self) -> None:
         """(Re)allocate the QP for the current active contact set, and the views a tick fills."""
@@ -141,6 +142,8 @@ class WholeBodyController:
         self._A_M, self._C_M, self._C_tau = self.A[:6, :nv], self.C[:nj, :nv], self.C[:nj]
         self._b_h, self._l_tau, self._u_tau = self.b[:6], self.l[:nj], self.u[:nj]
         self._l_qdd, self._u_qdd = self.l_box[6:nv], self.u_box[6:nv]
+        self._qp_args = (self.H, self.g, self.A, self.b, self.C, self.l, self.u, self.l_box,
+                         self.u_box)
         self.qp = proxsuite.proxqp.dense.QP(n, self.A.shape[0], self.C.shape[0], True)
         self.qp.settings.eps_abs = self.eps_abs
         self.qp.settings.max_iter = self.max_iter
@@ -216,28 +219,23 @@ class WholeBodyController:
 
     def _acceleration_bounds(self, qj: np.ndarray, vj: np.ndarray) -> None:
         """qdd bounds keeping q and qd within limits over LIMIT_HORIZON (never empty)."""
-        lo, hi = self._l_qdd, self._u_qdd
-        s, t = self._tmp
-        np.multiply(qj, self._c_q, out=s)
-        np.multiply(vj, self._c_v, out=t)
-        s += t
-        np.subtract(self._lower_acc, s, out=lo)
-        np.subtract(self._upper_acc, s, out=hi)
-        np.multiply(vj, 1 / LIMIT_HORIZON, out=t)
-        np.negative(self._vmax_T, out=s)
-        s -= t
-        np.maximum(lo, s, out=lo)
-        np.subtract(self._vmax_T, t, out=s)
-        np.minimum(hi, s, out=hi)
+        lo, hi, a, b, P, V = self._l_qdd, self._u_qdd, self._a, self._b, self._P, self._V
+        np.multiply(qj, self._c_q, out=a)
+        np.multiply(vj, self._c_v, out=b)
+        a += b
+        np.add(self._position_limits, a, out=P)
+        np.multiply(vj, -1 / LIMIT_HORIZON, out=b)
+        np.add(self._velocity_limits, b, out=V)
+        np.maximum(P[0], V[0], out=lo)
+        np.minimum(P[1], V[1], out=hi)
         # Past a limit the two bounds cross: keep them ordered.
-        np.minimum(lo, hi, out=s)
+        np.minimum(lo, hi, out=a)
         np.maximum(lo, hi, out=hi)
-        np.copyto(lo, s)
+        np.copyto(lo, a)
 
     def solve(self) -> Command:
         """Solve the QP built for this tick and rebuild the torques."""
-        qp = self.qp
-        args = (self.H, self.g, self.A, self.b, self.C, self.l, self.u, self.l_box, self.u_box)
+        qp, args = self.qp, self._qp_args
         if self._initialised:
             qp.update(*args)
         else:

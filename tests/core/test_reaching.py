@@ -32,10 +32,16 @@ def test_near_target_attained_while_balanced(near_rollouts):
 
 
 def test_far_target_missed_without_falling():
-    s = reach(FAR).summary
+    scenario = Reaching(FAR)
+    rollout = scenario.run(scenario.theta0)
+    s = rollout.summary
     assert not s["attained"] and s["hand_error_final"] > 0.1
     assert not s["fell"] and s["error"] is None
     assert s["t_end"] >= s["t_limit"] - 0.02  # ran to the time limit, standing
+    # Stretching for it drives joints (torso roll, elbow, knees) to their limits: the
+    # acceleration bounds keep them there.
+    robot, qj = scenario.setup.robot, rollout.series["q"][:, 7:]
+    assert np.all(qj >= robot.lower - 5e-3) and np.all(qj <= robot.upper + 5e-3)
 
 
 def test_default_control_rate_ends_as_one_kilohertz(near_rollouts):
