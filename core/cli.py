@@ -142,11 +142,12 @@ def optimize(args) -> int:
         return (None if rollout.failed else rollout.cost.total), rollout
 
     def progress(record):
-        if not args.json or sys.stderr.isatty():
-            cost = "failed" if record.j_c is None else f"j_c {record.j_c:.4g}"
-            print(f"[{record.index + 1:3d}] theta {np.round(record.theta, 4).tolist()} {cost} "
-                  f"relative {record.relative_cost:.3f} best {record.best_relative_cost:.3f}",
-                  file=sys.stderr if args.json else sys.stdout, flush=True)
+        """One line per evaluation; on stderr with --json, so stdout stays one JSON object."""
+        cost = "failed" if record.j_c is None else f"j_c {record.j_c:.4g}"
+        outcome = _outcome(record.payload.summary) if record.payload else record.error
+        print(f"[{record.index + 1:3d}] theta {np.round(record.theta, 4).tolist()} {cost} "
+              f"relative {record.relative_cost:.3f} best {record.best_relative_cost:.3f} "
+              f"{outcome}", file=sys.stderr if args.json else sys.stdout, flush=True)
 
     result = run_study(study, evaluate, progress)
     original, best = result.original_payload, result.best_payload
@@ -171,6 +172,12 @@ def optimize(args) -> int:
               f"{out['best_relative_cost']:.3f}" + (f", case {out['case']}" if "case" in out
                                                      else ""))
     return 0
+
+
+def _outcome(summary: dict) -> str:
+    if "stood" in summary:
+        return "stood" if summary["stood"] else "did not stand"
+    return "attained" if summary.get("attained") else "missed"
 
 
 def run_bench(args) -> int:
