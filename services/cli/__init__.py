@@ -11,7 +11,13 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("core.cli", "services.cli.client", "services.cli.up", "services.cli.demo")
+COMMAND_MODULES = (
+    "core.cli",
+    "services.cli.client",
+    "services.cli.up",
+    "services.cli.demo",
+    "services.cli.report",
+)
 
 
 class CLIError(Exception):
