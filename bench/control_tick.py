@@ -25,16 +25,36 @@ STAGES = ("update", "build", "solve", "step")
 ROLLOUT_REPEATS = 5
 
 
-def measure(seconds: float = 3.0, rate: int = 1000) -> dict:
-    """Stage timings (us, median and p95 over the ticks) and the real-time factors."""
+def measure(seconds: float = 3.0, rate: int = 1000, repeats: int = 3) -> dict:
+    """Stage timings (us, median and p95 over the ticks) and the real-time factors.
+
+    The loop runs `repeats` times and the run with the lowest median tick is reported (other
+    processes on the machine only ever add time); `tick_medians_us` lists every run's.
+    """
     if not (np.isfinite(seconds) and 0 < seconds <= 60):
         raise ValueError(f"seconds must be in (0, 60], got {seconds}")
+    if not 1 <= repeats <= 20:
+        raise ValueError(f"repeats must be in [1, 20], got {repeats}")
     scenario = Reaching(TARGET, control_rate=rate)
+    runs = [_loop(scenario, seconds) for _ in range(repeats)]
+    best = min(runs, key=lambda run: run["tick_us"]["median"])
+    rollouts = rollout_rtfs()
+    return best | {
+        "control_rate": rate,
+        "repeats": repeats,
+        "tick_medians_us": [run["tick_us"]["median"] for run in runs],
+        "rollout_rtf": max(rollouts),
+        "rollout_rtf_median": float(np.median(rollouts)),
+    }
+
+
+def _loop(scenario: Reaching, seconds: float) -> dict:
+    """One timed balancing-and-reaching run from the initial state."""
     setup = scenario.setup
     sim, ctrl = setup.sim, setup.controller
     trajectories = scenario.trajectories(scenario.theta0, setup)
-    steps = round(1.0 / (rate * TIMESTEP))
-    ticks = round(seconds * rate)
+    steps = round(1.0 / (scenario.control_rate * TIMESTEP))
+    ticks = round(seconds * scenario.control_rate)
     times = np.zeros((ticks, len(STAGES)), dtype=np.int64)
     sim.reset(setup.q0)
     scenario.reset_controller(setup)
@@ -55,25 +75,21 @@ def measure(seconds: float = 3.0, rate: int = 1000) -> dict:
         times[k] = (t1 - t0, t2 - t1, t3 - t2, clock() - t3)
     wall = (clock() - started) * 1e-9
     us = times / 1e3
-    stages = {name: _stats(us[:, i]) for i, name in enumerate(STAGES)}
     return {
-        "control_rate": rate,
         "ticks": ticks,
-        "stages_us": stages,
+        "stages_us": {name: _stats(us[:, i]) for i, name in enumerate(STAGES)},
         "tick_us": _stats(us.sum(axis=1)),
         "qp_failures": ctrl.failures,
         "hand_error_final": scenario.hand_error(setup),
         "rtf": ticks * steps * TIMESTEP / wall,
-        "rollout_rtf": rollout_rtf(),
     }
 
 
-def rollout_rtf(repeats: int = ROLLOUT_REPEATS) -> float:
-    """Median real-time factor of the default reaching rollout (after one warm-up run)."""
+def rollout_rtfs(repeats: int = ROLLOUT_REPEATS) -> list[float]:
+    """Real-time factors of the default reaching rollout (after one warm-up run)."""
     scenario = Reaching(TARGET)
     scenario.run(scenario.theta0)
-    return float(np.median([scenario.run(scenario.theta0).summary["rtf"]
-                            for _ in range(repeats)]))
+    return [scenario.run(scenario.theta0).summary["rtf"] for _ in range(repeats)]
 
 
 def _stats(values: np.ndarray) -> dict:
@@ -87,8 +103,11 @@ def report(result: dict) -> str:
              f"{'stage':<8}{'median us':>11}{'p95 us':>9}"]
     rows = [*result["stages_us"].items(), ("tick", result["tick_us"])]
     lines += [f"{name:<8}{s['median']:>11.1f}{s['p95']:>9.1f}" for name, s in rows]
+    lines.append(f"best of {result['repeats']} runs; tick medians "
+                 f"{', '.join(f'{m:.0f}' for m in result['tick_medians_us'])} us")
     lines.append(f"real-time factor: {result['rtf']:.1f} (this loop), "
-                 f"{result['rollout_rtf']:.1f} (default reaching rollout)")
+                 f"{result['rollout_rtf']:.1f} (default reaching rollout, best of "
+                 f"{ROLLOUT_REPEATS}; median {result['rollout_rtf_median']:.1f})")
     return "\n".join(lines)
 
 
@@ -97,8 +116,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--seconds", type=float, default=3.0)
     parser.add_argument("--rate", type=int, default=1000)
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
-    result = measure(args.seconds, args.rate)
+    result = measure(args.seconds, args.rate, args.repeats)
     print(json.dumps(result) if args.json else report(result))
     return 0
 

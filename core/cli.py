@@ -38,6 +38,7 @@ def register(subparsers) -> None:
     bench.add_argument("what", choices=["control"])
     bench.add_argument("--seconds", type=float, default=3.0, help="simulated time")
     bench.add_argument("--rate", type=int, default=1000, help="control rate (Hz)")
+    bench.add_argument("--repeats", type=int, default=3, help="runs; the best is reported")
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(func=_guarded(run_bench))
     for parser in (sim, opt, bench):
@@ -183,6 +184,7 @@ def _outcome(summary: dict) -> str:
 def run_bench(args) -> int:
     from bench.control_tick import main as control_bench
 
-    argv = ["--seconds", str(args.seconds), "--rate", str(args.rate)]
+    argv = ["--seconds", str(args.seconds), "--rate", str(args.rate), "--repeats",
+            str(args.repeats)]
     argv += ["--json"] if args.json else []
     return control_bench(argv) or 0

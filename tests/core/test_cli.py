@@ -59,10 +59,11 @@ def test_optimize_reaching_json(capsys):
 
 
 def test_bench_control_json(capsys):
-    assert tcopt(["bench", "control", "--seconds", "0.05", "--json"]) == 0
+    assert tcopt(["bench", "control", "--seconds", "0.05", "--repeats", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out["stages_us"]) == {"update", "build", "solve", "step"}
-    assert out["tick_us"]["median"] > 0 and out["rtf"] > 0 and out["rollout_rtf"] > 0
+    assert out["tick_us"]["median"] == min(out["tick_medians_us"]) > 0
+    assert out["rtf"] > 0 and out["rollout_rtf"] >= out["rollout_rtf_median"] > 0
 
 
 @pytest.mark.parametrize(("argv", "named"), [
@@ -78,6 +79,7 @@ def test_bench_control_json(capsys):
     (["optimize", "reaching", "--target", "0.2", "0", "0.6", "--solver", "newton"], "newton"),
     (["optimize", "balance"], "balance"),
     (["bench", "control", "--rate", "7"], "control_rate"),
+    (["bench", "control", "--repeats", "0"], "repeats"),
 ])
 def test_bad_input_is_one_line_exit_2(capsys, argv, named):
     assert tcopt(argv) == 2
