@@ -13,8 +13,13 @@ from collections.abc import Sequence
 
 import numpy as np
 from skopt import Optimizer
+from threadpoolctl import ThreadpoolController
 
 from core.solvers.base import Solver
+
+BLAS = ThreadpoolController()
+"""BLAS runs single-threaded during an ask: on a 2-core machine busy with rollouts, OpenBLAS
+threads on a 50 x 50 GP made an ask ~10x slower (2.2 s against 0.24 s), and gain nothing idle."""
 
 ACQUISITIONS = ("LCB", "EI")
 
@@ -77,7 +82,7 @@ class BayesianOptimization(Solver):
             random_state=self._random_state(),
             **ACQ_OPTIMIZER,
         )
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), BLAS.limit(limits=1):
             # skopt warns when it replaces a repeated proposal by a random point: expected.
             warnings.simplefilter("ignore", UserWarning)
             if not self._y:
