@@ -2,7 +2,8 @@
 
     min  sum_i w_i ||J_i qdd + Jdot_i v - a_des_i||^2 + eps_q ||qdd||^2 + eps_f ||f||^2
     s.t. M_b qdd + h_b = F_b f                       floating-base dynamics (6 rows)
-         J_c qdd + Jdot_c v = -k v_c                 contacts held (6 per foot, 3 per point)
+         J_c qdd + Jdot_c v = -k v_c                 contacts held (6 per foot, held axes per
+                                                     point)
          -tau_max <= M_j qdd + h_j - F_j f <= tau_max torque limits
          D f <= 0                                    linearised friction cones
          qdd_min <= qdd_j <= qdd_max                 joint position/velocity limits (box)
@@ -91,7 +92,7 @@ class WholeBodyController:
                 self._selections.append((task.selection, task.weight, self._err[rs],
                                          self._X[1, rs]))
             start += task.dim
-        self._w_dense = np.concatenate([np.full(t.dim, t.weight) for t in dense])[:, None]
+        self._w_dense = np.repeat([t.weight for t in dense], [t.dim for t in dense])[:, None]
         self._err_dense, self._xd_dense = self._err[:n_dense], self._X[1, :n_dense]
 
     def _bounds_constants(self) -> None:
