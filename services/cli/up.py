@@ -66,6 +66,7 @@ class Stack:
             "BROKER_URL": s.broker,
             "TCOPT_API_TOKEN": token,
             "TCOPT_WORKER_CONCURRENCY": str(s.worker_concurrency),
+            "TCOPT_QUEUE": s.queue,
         }
 
     def commands(self) -> dict[str, list[str]]:

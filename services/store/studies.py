@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy import and_, case, func, select, update
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, load_only
 
 from services.store.models import STUDY_ACTIVE, Rollout, Study
 from services.store.types import utcnow
@@ -62,6 +62,13 @@ def progress_of(session: Session, study_ids: list[int]) -> dict[int, Progress]:
     return {sid: found.get(sid, Progress()) for sid in study_ids}
 
 
+BEST_COLUMNS = (
+    Rollout.id, Rollout.study_id, Rollout.index, Rollout.theta, Rollout.j_c, Rollout.rel_total,
+    Rollout.rel_tracking, Rollout.rel_goal, Rollout.rel_energy, Rollout.attained, Rollout.stood,
+)  # fmt: skip
+"""What a study's view shows of its best rollout (not the summary, not the series)."""
+
+
 def best_rollouts(session: Session, studies: list[Study]) -> dict[int, Rollout]:
     """The rollout the solver reports as best, per study that has one."""
     ids = [s.id for s in studies if s.best_index is not None]
@@ -71,14 +78,7 @@ def best_rollouts(session: Session, studies: list[Study]) -> dict[int, Rollout]:
         select(Rollout)
         .join(Study, and_(Study.id == Rollout.study_id, Study.best_index == Rollout.index))
         .where(Study.id.in_(ids))
-    )
-    return {row.study_id: row for row in rows}
-
-
-def original_rollouts(session: Session, study_ids: list[int]) -> dict[int, Rollout]:
-    """Index 0 of each study: the original waypoint, reference of the relative costs."""
-    rows = session.scalars(
-        select(Rollout).where(Rollout.study_id.in_(study_ids), Rollout.index == 0)
+        .options(load_only(*BEST_COLUMNS))
     )
     return {row.study_id: row for row in rows}
 

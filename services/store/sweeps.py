@@ -6,11 +6,10 @@ import statistics
 from collections import Counter
 from typing import Any
 
-from sqlalchemy import select
-from sqlalchemy.orm import Session
+from sqlalchemy import and_, case, func, select
+from sqlalchemy.orm import Session, aliased
 
-from services.store.models import STUDY_ACTIVE, Study, Sweep
-from services.store.studies import best_rollouts, original_rollouts, progress_of
+from services.store.models import STUDY_ACTIVE, Rollout, Study, Sweep
 
 CASES = ("reachable", "possibly_reachable", "unreachable")
 COMPONENTS = ("total", "tracking", "goal", "energy")
@@ -24,34 +23,60 @@ def create_sweep(session: Session, **fields: Any) -> Sweep:
 
 
 def study_table(session: Session, sweep_id: int) -> list[dict[str, Any]]:
-    """One flat row per study of the sweep: what the export writes and the summary averages."""
-    studies = list(
-        session.scalars(select(Study).where(Study.sweep_id == sweep_id).order_by(Study.id))
+    """One flat row per study of the sweep: what the export writes and the summary averages.
+
+    One query, selecting columns rather than rows, with the best and the original rollout
+    joined and the evaluations counted per study.
+    """
+    best, original = aliased(Rollout), aliased(Rollout)
+    finished = Rollout.state.in_(("done", "failed"))
+    evaluations = (
+        select(Rollout.study_id, func.sum(case((finished, 1), else_=0)).label("n"))
+        .group_by(Rollout.study_id)
+        .subquery()
     )
-    ids = [s.id for s in studies]
-    progress = progress_of(session, ids)
-    best = best_rollouts(session, studies)
-    original = original_rollouts(session, ids)
+    query = (
+        select(
+            Study.id,
+            Study.solver,
+            Study.params,
+            Study.state,
+            Study.reason,
+            Study.case,
+            Study.best_index,
+            evaluations.c.n,
+            best.theta,
+            *(getattr(best, f"rel_{c}") for c in COMPONENTS),
+            original.attained,
+            best.attained,
+        )  # fmt: skip
+        .outerjoin(evaluations, evaluations.c.study_id == Study.id)
+        .outerjoin(best, and_(best.study_id == Study.id, best.index == Study.best_index))
+        .outerjoin(original, and_(original.study_id == Study.id, original.index == 0))
+        .where(Study.sweep_id == sweep_id)
+        .order_by(Study.id)
+    )
     rows = []
-    for study in studies:
-        b, o = best.get(study.id), original.get(study.id)
-        target = study.params.get("target") or [None, None, None]
+    for row in session.execute(query):
+        (study_id, solver, params, state, reason, case_, best_index, n, theta, *rel) = row
+        *rel, original_attained, best_attained = rel
+        target = params.get("target") or [None, None, None]
         rows.append(
             {
-                "study_id": study.id,
-                "solver": study.solver,
+                "study_id": study_id,
+                "solver": solver,
                 "target_x": target[0],
                 "target_y": target[1],
                 "target_z": target[2],
-                "state": study.state,
-                "reason": study.reason,
-                "case": study.case,
-                "evaluations": progress[study.id].evaluations,
-                "best_index": study.best_index,
-                "best_theta": b.theta if b else None,
-                **{f"rel_{c}": getattr(b, f"rel_{c}") if b else None for c in COMPONENTS},
-                "original_attained": o.attained if o else None,
-                "best_attained": b.attained if b else None,
+                "state": state,
+                "reason": reason,
+                "case": case_,
+                "evaluations": int(n or 0),
+                "best_index": best_index,
+                "best_theta": theta,
+                **{f"rel_{c}": value for c, value in zip(COMPONENTS, rel, strict=True)},
+                "original_attained": original_attained,
+                "best_attained": best_attained,
             }
         )
     return rows
@@ -73,9 +98,9 @@ def summarize(rows: list[dict[str, Any]], solvers: list[str]) -> dict[str, Any]:
     by_solver: dict[str, Any] = {}
     for solver in solvers:
         cases = {}
-        for case in CASES:
-            group = [r for r in rows if r["solver"] == solver and r["case"] == case]
-            cases[case] = {
+        for name in CASES:
+            group = [r for r in rows if r["solver"] == solver and r["case"] == name]
+            cases[name] = {
                 "count": len(group),
                 **{
                     c: _stats([r[f"rel_{c}"] for r in group if r[f"rel_{c}"] is not None])
