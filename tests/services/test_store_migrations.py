@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
@@ -29,3 +33,22 @@ def test_sqlite_runs_in_wal_mode(sqlite_url):
     upgrade(sqlite_url)
     with get_engine(sqlite_url).connect() as connection:
         assert connection.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
+
+
+@pytest.mark.parametrize("backend", ["sqlite_url", "pg_url"])
+def test_parallel_start_ups_migrate_once(backend, request, tmp_path):
+    """Workers scaled to N start at once: each runs the upgrade, the lock makes it safe."""
+    url = request.getfixturevalue(backend)
+    env = os.environ | {"DATABASE_URL": url, "TCOPT_DATA_DIR": str(tmp_path)}
+    processes = [
+        subprocess.Popen([sys.executable, "-m", "services.store.migrate"], env=env,
+                         stderr=subprocess.PIPE, text=True)  # fmt: skip
+        for _ in range(3)
+    ]
+    for process in processes:
+        _, err = process.communicate(timeout=120)
+        assert process.returncode == 0, err
+    with get_engine(url).connect() as connection:
+        context = MigrationContext.configure(connection)
+        assert context.get_current_revision() is not None
+        assert compare_metadata(context, Base.metadata) == []
