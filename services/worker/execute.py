@@ -74,17 +74,15 @@ def simulate(job: Job) -> RolloutResult:
     )
 
 
-def _reference(job: Job, result: RolloutResult, original: Rollout | None) -> dict | None:
-    """Cost of the study's original rollout: this one for index 0, else the stored one."""
-    if job.index == 0:
-        return result.cost
-    if original is None or original.state != "done":
+def stored_cost(rollout: Rollout | None) -> dict | None:
+    """The cost breakdown of a stored successful rollout."""
+    if rollout is None or rollout.state != "done":
         return None
     return {
-        "tracking": original.tracking,
-        "goal": original.goal,
-        "energy": original.energy,
-        "t_end": original.t_end,
+        "tracking": rollout.tracking,
+        "goal": rollout.goal,
+        "energy": rollout.energy,
+        "t_end": rollout.t_end,
     }
 
 
@@ -126,15 +124,16 @@ class Executor:
     def _store(self, job: Job, result: RolloutResult) -> Job | None:
         """Write the result, advance the study, claim one new rollout, queue the others."""
         with session_scope(self.url, write=True) as session:
-            lock_study(session, job.study_id)
+            study = lock_study(session, job.study_id)
+            if job.index == 0:  # the original is the reference of the relative costs
+                reference = result.cost
+            else:
+                reference = stored_cost(session.scalar(
+                    select(Rollout).where(Rollout.study_id == job.study_id, Rollout.index == 0)
+                ))  # fmt: skip
             rollout = session.get(Rollout, job.rollout_id)
-            original = session.scalar(
-                select(Rollout).where(Rollout.study_id == job.study_id, Rollout.index == 0)
-            )
-            ratios = relative(result.cost, _reference(job, result, original))
-            if not record(session, rollout, result, ratios):
+            if not record(session, rollout, result, relative(result.cost, reference)):
                 return None  # another attempt stored its result first
-            study = session.get(Study, job.study_id)
             new_ids = advance(session, study, self.settings.max_failures)
             mine = self._claim(session, new_ids[0]) if new_ids else None
         self.dispatcher.rollouts(new_ids[1:] if mine else new_ids)
