@@ -1,0 +1,7 @@
+"""Reports of the seed's experiments, regenerated from the database alone: markdown with PNG
+figures (matplotlib) and MuJoCo snapshots, our numbers beside the seed's."""
+
+from services.report.reaching import write_reaching_report
+from services.report.standing import write_standing_report
+
+__all__ = ["write_reaching_report", "write_standing_report"]

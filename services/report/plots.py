@@ -1,0 +1,206 @@
+"""Matplotlib figures of the reports (PNG, Agg backend), from plain numbers and arrays."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Patch, Rectangle  # noqa: E402
+
+CASES = ("reachable", "possibly_reachable", "unreachable")
+CASE_LABEL = {"reachable": "reachable", "possibly_reachable": "possibly reachable",
+              "unreachable": "unreachable", None: "not classified"}  # fmt: skip
+CASE_COLOR = {"reachable": "#2ca25f", "possibly_reachable": "#e6550d",
+              "unreachable": "#de2d26", None: "#999999"}  # fmt: skip
+SOLVER_LABEL = {"bo": "BO", "cmaes": "CMA-ES"}
+SOLVER_HATCH = {"bo": "", "cmaes": "//"}
+COMPONENTS = ("total", "energy", "goal", "tracking")
+DPI = 110
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def targets_figure(path: Path, solvers: list[str], points: dict[str, list], box) -> Path:
+    """Seed Fig. 3a: the targets seen from above (x, y) and from the side (x, z), coloured
+    by case, one row per solver; `box` = (lower, upper) of the CoM goal (the support area)."""
+    fig, axes = plt.subplots(len(solvers), 2, figsize=(11, 4.6 * len(solvers)), squeeze=False,
+                             gridspec_kw={"width_ratios": [1.0, 1.1]})  # fmt: skip
+    lower, upper = box
+    every = np.array([p for s in solvers for p, _ in points[s]]).reshape(-1, 3)
+    if lower is not None:
+        every = np.vstack([every, lower, upper])
+    low, high = every.min(axis=0) - 0.05, every.max(axis=0) + 0.05
+    for row, solver in zip(axes, solvers, strict=True):
+        for ax, (i, j, name) in zip(row, ((0, 1, "y"), (0, 2, "z")), strict=True):
+            if lower is not None:
+                ax.add_patch(Rectangle((lower[i], lower[j]), upper[i] - lower[i],
+                                       upper[j] - lower[j], fill=False, ec="k", ls="--",
+                                       label="CoM goal box"))  # fmt: skip
+            for case in (*CASES, None):
+                xyz = np.array([p for p, c in points[solver] if c == case]).reshape(-1, 3)
+                if len(xyz):
+                    ax.scatter(xyz[:, i], xyz[:, j], s=22, c=CASE_COLOR[case],
+                               label=f"{CASE_LABEL[case]} ({len(xyz)})")  # fmt: skip
+            ax.set_xlim(low[i], high[i])
+            ax.set_ylim(low[j], high[j])
+            ax.set_aspect("equal")
+            ax.set_xlabel("x (m, forward)")
+            ax.set_ylabel(f"{name} (m, {'left' if name == 'y' else 'up'})")
+            ax.grid(alpha=0.3)
+            view = "top view" if name == "y" else "side view"
+            ax.set_title(f"{SOLVER_LABEL.get(solver, solver)}: {view}")
+        row[0].legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def case_statistics_figure(path: Path, solvers: list[str], stats: dict, seed) -> Path:
+    """Seed Fig. 4: per case, mean and std of the best relative costs and of the evaluations,
+    per solver (bars), the seed's means as black diamonds. `seed(case, component, solver)`."""
+    fig, axes = plt.subplots(3, 2, figsize=(11, 9), gridspec_kw={"width_ratios": [4, 1]})
+    width = 0.8 / len(solvers)
+    for (ax, ax_it), case in zip(axes, CASES, strict=True):
+        for k, solver in enumerate(solvers):
+            cell = stats[solver][case]
+            for ax_, names, x0 in ((ax, COMPONENTS, 0), (ax_it, ("evaluations",), 0)):
+                xs = x0 + np.arange(len(names)) + (k - (len(solvers) - 1) / 2) * width
+                means = [cell[n]["mean"] for n in names]
+                stds = [cell[n]["std"] for n in names]
+                ax_.bar(xs, [np.nan if m is None else m for m in means], width * 0.9,
+                        yerr=[0 if s is None else s for s in stds], color=CASE_COLOR[case],
+                        alpha=1.0 if k == 0 else 0.6, hatch=SOLVER_HATCH.get(solver, ""),
+                        ec="k", lw=0.5, capsize=3)  # fmt: skip
+                ref = [seed(case, n, solver) for n in names]
+                ax_.scatter(xs, [np.nan if r is None else r for r in ref], marker="D", s=28,
+                            c="k", zorder=3)  # fmt: skip
+        counts = ", ".join(f"{SOLVER_LABEL.get(s, s)} {stats[s][case]['count']}" for s in solvers)
+        ax.set_title(f"{CASE_LABEL[case]} (targets: {counts})", fontsize=10)
+        ax.axhline(1.0, color="grey", ls="--", lw=1)
+        ax.set_xticks(range(len(COMPONENTS)), ["total j_c", "energy j_e", "goal j_g",
+                                               "tracking j_t"])  # fmt: skip
+        ax.set_ylabel("best / original")
+        ax_it.set_xticks([0], ["evaluations"])
+        for a in (ax, ax_it):
+            a.grid(axis="y", alpha=0.3)
+    handles = [Patch(fc="w", ec="k", hatch=SOLVER_HATCH.get(s, ""), label=SOLVER_LABEL.get(s, s))
+               for s in solvers]
+    handles.append(plt.Line2D([], [], marker="D", color="k", ls="", label="seed (mean)"))
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return _save(fig, path)
+
+
+def _plot_series(ax, t, y, style: dict, fall_time: float | None, label: str) -> None:
+    """Solid until the fall, dotted after it (the rollout runs on to its time limit)."""
+    t, y = np.asarray(t), np.asarray(y)
+    upright = t <= (np.inf if fall_time is None else fall_time)
+    ax.plot(t[upright], y[upright], label=label, **style)
+    if not upright.all():
+        ax.plot(t[~upright], y[~upright], ls=":", color=style["color"])
+        ax.plot([fall_time], [np.interp(fall_time, t, y)], "kx", ms=9, mew=2)
+
+
+def standing_com_figure(path: Path, panels: list[dict], marks: dict, title: str) -> Path:
+    """Seed Fig. 6 and 9: CoM z and x against time, original and optimized, one column per
+    panel (without, with support); the contact release dashed, falls crossed.
+
+    Each panel: {"title", "release", "motions": [{"label", "t", "com", "fall_time"}]}; marks:
+    x lines (toe, heel, bench) and the z height mark."""
+    fig, axes = plt.subplots(2, len(panels), figsize=(5.5 * len(panels), 6), sharex=True,
+                             squeeze=False)  # fmt: skip
+    styles = [{"color": "dimgray", "marker": "x", "markevery": 10, "ms": 5},
+              {"color": "tab:blue"}]  # fmt: skip
+    for col, panel in enumerate(panels):
+        ax_z, ax_x = axes[0, col], axes[1, col]
+        _upright_limits(ax_z, ax_x, panel["motions"], marks)
+        for motion, style in zip(panel["motions"], styles, strict=False):
+            com = np.asarray(motion["com"])
+            for ax, k in ((ax_z, 2), (ax_x, 0)):
+                _plot_series(ax, motion["t"], com[:, k], style, motion["fall_time"],
+                             motion["label"])  # fmt: skip
+        for ax in (ax_z, ax_x):
+            ax.axvline(panel["release"], color="tab:red", ls="--", lw=2)
+            ax.grid(alpha=0.3)
+        ax_z.axhline(marks["height"], color="tab:green", lw=1, alpha=0.6)
+        for name, x in marks["x"].items():
+            ax_x.axhline(x, color="tab:green", lw=1.5, alpha=0.5)
+            ax_x.annotate(name, (0.98, x), xycoords=("axes fraction", "data"), ha="right",
+                          va="bottom", fontsize=8)  # fmt: skip
+        ax_z.set_title(panel["title"])
+        ax_z.set_ylabel("CoM z (m)")
+        ax_x.set_ylabel("CoM x (m)")
+        ax_x.set_xlabel("t (s)")
+        ax_z.legend(fontsize=8, loc="lower right")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _upright_limits(ax_z, ax_x, motions: list[dict], marks: dict) -> None:
+    """Axis ranges of the motions while upright (a fallen CoM would squash the rest)."""
+    zs, xs = [marks["height"]], list(marks["x"].values())
+    for m in motions:
+        upright = np.asarray(m["t"]) <= (np.inf if m["fall_time"] is None else m["fall_time"])
+        com = np.asarray(m["com"])[upright]
+        zs += list(com[:, 2])
+        xs += list(com[:, 0])
+    ax_z.set_ylim(min(zs) - 0.05, max(zs) + 0.05)
+    ax_x.set_ylim(min(xs) - 0.03, max(xs) + 0.03)
+
+
+def standing_costs_figure(path: Path, solvers: list[str], percent: dict, seed: dict) -> Path:
+    """Seed Fig. 8: costs in percent of the original (no support) rollout's, per solver.
+
+    percent[solver][case][component]; seed[case] is the seed's j_c percent (diamonds)."""
+    cases = ("optimized", "original_support", "optimized_support")
+    labels = {"optimized": "optimized", "original_support": "original w/ support",
+              "optimized_support": "optimized w/ support"}  # fmt: skip
+    hatches = {"optimized": "", "original_support": "//", "optimized_support": "xx"}
+    colors = {"total": "#de2d26", "energy": "#31a354", "goal": "#3182bd", "tracking": "#e6550d"}
+    fig, axes = plt.subplots(1, len(solvers), figsize=(6 * len(solvers), 4), squeeze=False)
+    for ax, solver in zip(axes[0], solvers, strict=True):
+        for c, component in enumerate(COMPONENTS):
+            for k, case in enumerate(cases):
+                x = c + (k - 1) * 0.27
+                value = percent[solver].get(case, {}).get(component)
+                ax.bar(x, np.nan if value is None else value, 0.25, color=colors[component],
+                       alpha=1.0 - 0.3 * k, hatch=hatches[case], ec="k", lw=0.5)  # fmt: skip
+                if component == "total" and case in seed:
+                    ax.scatter(x, seed[case], marker="D", c="k", s=28, zorder=3)
+        ax.set_xticks(range(4), ["j_c", "j_e", "j_g", "j_t"])
+        ax.set_ylabel("% of the original cost")
+        ax.set_title(SOLVER_LABEL.get(solver, solver))
+        ax.grid(axis="y", alpha=0.3)
+    handles = [Patch(fc="w", ec="k", hatch=hatches[c], label=labels[c]) for c in cases]
+    handles.append(plt.Line2D([], [], marker="D", color="k", ls="", label="seed j_c"))
+    fig.legend(handles=handles, loc="lower center", ncol=4, frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    return _save(fig, path)
+
+
+def strip_figure(path: Path, rows: list[dict], title: str) -> Path:
+    """Seed Fig. 5 and 10: snapshot strips, one row per motion ({"label", "frames", "times"})."""
+    cols = max(len(r["frames"]) for r in rows)
+    fig, axes = plt.subplots(len(rows), cols, figsize=(2.2 * cols, 2.4 * len(rows)),
+                             squeeze=False)  # fmt: skip
+    for r, row in enumerate(rows):
+        for c in range(cols):
+            ax = axes[r, c]
+            ax.axis("off")
+            if c < len(row["frames"]):
+                ax.imshow(row["frames"][c])
+                ax.set_title(f"{row['times'][c]:.1f} s", fontsize=9)
+        axes[r, 0].text(-0.05, 0.5, row["label"], transform=axes[r, 0].transAxes, rotation=90,
+                        ha="right", va="center", fontsize=10)  # fmt: skip
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)

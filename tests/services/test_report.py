@@ -1,0 +1,156 @@
+"""Reports and renders from a small real run stored in a temporary SQLite database.
+
+The studies are driven through the worker's own protocol (claim, simulate, store, advance)
+in this process, with real rollouts: a reaching sweep of one target for both solvers and the
+sit-to-stand without and with support, a few evaluations each.
+"""
+
+from __future__ import annotations
+
+import re
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+from sqlalchemy import select
+
+from services.cli import main
+from services.report import snapshots
+from services.report.markdown import mean_std, num
+from services.settings import Settings
+from services.store.db import session_scope
+from services.store.migrate import upgrade
+from services.store.models import Rollout, Study
+from services.store.studies import create_study
+from services.store.sweeps import create_sweep, study_table, summarize
+from services.worker.config import make_celery
+from services.worker.dispatch import Dispatcher
+from services.worker.execute import Executor, simulate
+
+pytestmark = pytest.mark.slow
+TARGET = [0.25, -0.22, 0.60]
+
+
+def drive(executor: Executor, study_id: int) -> None:
+    """Run the study's rollouts as a worker does until it stops asking for more."""
+    executor.start(study_id)
+    while True:
+        with session_scope(executor.url) as session:
+            ids = list(session.scalars(select(Rollout.id).where(
+                Rollout.study_id == study_id, Rollout.state == "queued")))  # fmt: skip
+        if not ids:
+            return
+        for rollout_id in ids:
+            with session_scope(executor.url, write=True) as session:
+                job = executor._claim(session, rollout_id)
+            while job is not None:
+                job = executor._store(job, simulate(job))
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """(database URL, sweep id, standing study ids) of a small real run."""
+    folder = tmp_path_factory.mktemp("report")
+    url = f"sqlite:///{folder / 'tcopt.db'}"
+    upgrade(url)
+    settings = Settings(data_dir=folder, database_url=url)
+    executor = Executor(settings, Dispatcher(make_celery(settings)))
+    with session_scope(url, write=True) as session:
+        sweep = create_sweep(session, name="one target", scenario="reaching",
+                             solvers=["bo", "cmaes"], targets={"kind": "list", "n": 1})
+        reaching = [create_study(session, sweep_id=sweep.id, name=f"reach {s}",
+                                 scenario="reaching", params={"target": TARGET}, solver=s,
+                                 solver_options={}, seed=0, budget=3).id
+                    for s in ("bo", "cmaes")]
+        standing = [create_study(session, name=f"stand {support}", scenario="standing",
+                                 params={"support": support}, solver="bo", solver_options={},
+                                 seed=0, budget=2).id
+                    for support in (False, True)]
+        sweep_id = sweep.id
+    for study_id in reaching + standing:
+        drive(executor, study_id)
+    return url, sweep_id, standing
+
+
+@pytest.fixture
+def small_snapshots(monkeypatch):
+    monkeypatch.setattr(snapshots, "SNAPSHOTS", 3)
+    monkeypatch.setattr(snapshots, "SIZE", 96)
+
+
+def _row(markdown: str, *cells: str) -> str:
+    """The table row whose first cells are `cells`."""
+    start = "| " + " | ".join(cells) + " |"
+    rows = [line for line in markdown.splitlines() if line.startswith(start)]
+    assert rows, f"no row {start!r}"
+    return rows[0]
+
+
+def test_reaching_report_holds_the_stored_numbers(run, tmp_path, small_snapshots):
+    url, sweep_id, _ = run
+    out = tmp_path / "reaching"
+    assert main(["report", str(sweep_id), "--out", str(out), "--db", url]) == 0
+    for name in ("README.md", "reaching_targets.png", "reaching_case_statistics.png",
+                 "reaching_snapshots.png"):
+        assert (out / name).stat().st_size > 1000, name
+    text = (out / "README.md").read_text()
+    with session_scope(url) as session:
+        rows = study_table(session, sweep_id)
+    stats = summarize(rows, ["bo", "cmaes"])["solvers"]
+    for row in rows:
+        label = {"bo": "BO", "cmaes": "CMA-ES"}[row["solver"]]
+        case = row["case"].replace("_", " ")
+        line = _row(text, case, label, "1")
+        cell = stats[row["solver"]][row["case"]]
+        assert mean_std(cell["total"]) in line and mean_std(cell["evaluations"]) in line
+        assert f"{mean_std(cell['total'])} (" in line  # the seed's value beside ours
+    assert f"| evaluations (rollouts) | {sum(r['evaluations'] for r in rows)} |" in text
+    assert "![snapshots](reaching_snapshots.png)" in text
+    assert iio.imread(out / "reaching_snapshots.png").std() > 10
+
+
+def test_standing_report_holds_the_stored_numbers(run, tmp_path, small_snapshots):
+    url, _, standing = run
+    out = tmp_path / "standing"
+    assert main(["report", "--standing", *map(str, standing), "--out", str(out),
+                 "--db", url]) == 0  # fmt: skip
+    for name in ("README.md", "standing_com_bo.png", "standing_costs.png",
+                 "standing_snapshots_bo.png"):
+        assert (out / name).stat().st_size > 1000, name
+    text = (out / "README.md").read_text()
+    with session_scope(url) as session:
+        plain, support = (session.get(Study, i) for i in standing)
+        original = plain.rollouts[0]
+        best = next(r for r in plain.rollouts if r.index == plain.best_index)
+        original_support = support.rollouts[0]
+    assert num(original.j_c, 1) in _row(text, "BO", "original", "0")
+    line = _row(text, "BO", "optimized", str(best.index))
+    assert f"| {num(100 * best.rel_total, 1)} |" in line
+    line = _row(text, "BO", "original w/ support", "0")
+    assert f"| {num(100 * original_support.j_c / original.j_c, 1)} |" in line
+    assert re.search(r"\| BO: the original falls \| (yes|\*\*no\*\*) \|", text)
+
+
+def test_report_errors_are_one_line(run, tmp_path, capsys):
+    url, sweep_id, standing = run
+    assert main(["report", "999", "--out", str(tmp_path), "--db", url]) == 2
+    assert "no sweep 999" in capsys.readouterr().err
+    assert main(["report", str(sweep_id), "--standing", "1", "--out", str(tmp_path)]) == 2
+    assert main(["report", "--standing", str(standing[1]), "--out", str(tmp_path),
+                 "--db", url]) == 2  # fmt: skip
+    assert "without support is needed" in capsys.readouterr().err
+
+
+def test_render_writes_a_gif_of_a_stored_rollout(run, tmp_path, capsys):
+    url, _, standing = run
+    with session_scope(url) as session:
+        rollout_id = session.get(Study, standing[0]).rollouts[0].id
+    path = tmp_path / "stand.gif"
+    assert main(["render", str(rollout_id), "--out", str(path), "--fps", "2", "--size", "64",
+                 "--db", url]) == 0  # fmt: skip
+    frames = iio.imread(path, index=None)
+    assert frames.shape[0] >= 3 and frames.shape[1:3] == (64, 64)
+    assert np.ptp(frames.astype(int)) > 50
+    assert main(["render", str(rollout_id), "--out", str(tmp_path / "x.avi"), "--db", url]) == 2
+    assert main(["render", "123456", "--out", str(path), "--db", url]) == 2
+    assert "no rollout 123456" in capsys.readouterr().err
