@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
@@ -53,7 +53,6 @@ class StudyData:
     best: Rollout | None
     evaluations: int
     timing: Timing
-    rollouts: list[Rollout] = field(default_factory=list)
 
 
 def _timing(session, study_ids: list[int], started: datetime | None) -> Timing:
@@ -90,8 +89,7 @@ def load_studies(url: str, study_ids: list[int]) -> list[StudyData]:
             by_index = {r.index: r for r in rollouts}
             evaluations = sum(r.state in ("done", "failed") for r in rollouts)
             out.append(StudyData(study, by_index.get(0), by_index.get(study.best_index),
-                                 evaluations, _timing(session, [study.id], study.created_at),
-                                 rollouts))  # fmt: skip
+                                 evaluations, _timing(session, [study.id], study.created_at)))
     return out
 
 
