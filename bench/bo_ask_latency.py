@@ -5,6 +5,7 @@ Run: .venv/bin/python bench/bo_ask_latency.py
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -23,27 +24,32 @@ def bowl(theta: np.ndarray) -> float:
     return float(np.sum(((theta - [0.03, -0.08, 0.43]) / (UPPER - LOWER)) ** 2))
 
 
-def latencies(n_observations: int, acquisition: str) -> np.ndarray:
-    """Seconds per ask, each from a different seed and set of observations."""
-    times = []
+def latencies(n_observations: int, acquisition: str) -> tuple[np.ndarray, np.ndarray]:
+    """Wall and CPU seconds per ask, each from a different seed and set of observations.
+
+    CPU time is what an ask costs; wall time also counts waiting for a busy machine.
+    """
+    wall, cpu = [], []
     for seed in range(REPEATS):
         rng = np.random.default_rng(seed)
         thetas = LOWER + (UPPER - LOWER) * rng.random((n_observations, 3))
         solver = make_solver("bo", LOWER, UPPER, X0, seed, acquisition=acquisition,
                              history=[(theta, bowl(theta)) for theta in thetas])
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         solver.ask()
-        times.append(time.perf_counter() - start)
-    return np.array(times)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return np.array(wall), np.array(cpu)
 
 
 def main() -> None:
-    print(f"BO ask latency over {REPEATS} asks (ms)")
-    print(f"{'acquisition':>11} {'observations':>12} {'median':>8} {'p95':>8}")
+    print(f"BO ask latency over {REPEATS} asks (ms); load average {os.getloadavg()[0]:.1f}")
+    print(f"{'acquisition':>11} {'observations':>12} {'median':>8} {'p95':>8} {'cpu median':>10}")
     for acquisition in ("LCB", "EI"):
         for n in OBSERVATIONS:
-            ms = 1e3 * latencies(n, acquisition)
-            print(f"{acquisition:>11} {n:>12} {np.median(ms):8.1f} {np.percentile(ms, 95):8.1f}")
+            wall, cpu = (1e3 * x for x in latencies(n, acquisition))
+            print(f"{acquisition:>11} {n:>12} {np.median(wall):8.1f} "
+                  f"{np.percentile(wall, 95):8.1f} {np.median(cpu):10.1f}")
 
 
 if __name__ == "__main__":
