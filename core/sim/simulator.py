@@ -17,7 +17,7 @@ class Simulator:
         self.model = build_spec(robot, bench, seat_boxes, sites).compile()
         self.data = mujoco.MjData(self.model)
         self.state_map = StateMap(robot, self.model)
-        self._force = np.zeros(6)
+        self._body_names = [self.model.body(i).name for i in range(self.model.nbody)]
 
     @property
     def time(self) -> float:
@@ -48,13 +48,9 @@ class Simulator:
 
     def contact_bodies(self) -> set[str]:
         """Names of robot bodies touching the environment now."""
-        bodies = set()
-        for contact in self.data.contact[: self.data.ncon]:
-            for geom in (contact.geom1, contact.geom2):
-                body = self.model.geom_bodyid[geom]
-                if body != 0:
-                    bodies.add(self.model.body(body).name)
-        return bodies
+        geoms = self.data.contact.geom[: self.data.ncon].ravel()
+        bodies = np.unique(self.model.geom_bodyid[geoms])
+        return {self._body_names[b] for b in bodies if b != 0}
 
     def site_position(self, name: str) -> np.ndarray:
         return self.data.site(name).xpos.copy()
