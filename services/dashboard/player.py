@@ -1,0 +1,86 @@
+"""Replay controls of one client: play/pause, speed and a time slider with event marks.
+
+While playing, a daemon thread moves the slider; every change of the slider (the thread's
+or the user's) calls `on_time(t)`.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+import viser
+
+FPS = 25.0
+SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x")
+EVENT_LABELS = {"contact_release": "release"}
+
+
+def slider_marks(duration: float, events: dict[str, float]) -> tuple[tuple[float, str], ...]:
+    """Marks under the time slider: start, end and the events (contact release)."""
+    marks = [(0.0, "0 s"), (round(duration, 2), f"{duration:.1f} s")]
+    for name, t in events.items():
+        if 0.0 < t < duration:
+            marks.append((round(t, 2), EVENT_LABELS.get(name, name)))
+    return tuple(sorted(marks))
+
+
+class Player:
+    def __init__(self, gui: viser.GuiApi, on_time: Callable[[float], None]):
+        self.on_time = on_time
+        self.play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
+        self.pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE, visible=False)
+        self.speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1x")
+        self.slider = gui.add_slider("Time (s)", 0.0, 1.0, 0.01, 0.0, marks=((0.0, "0 s"),))
+        self.duration = 0.0
+        self._playing = threading.Event()
+        self._stopped = threading.Event()
+        self.play.on_click(lambda _: self.start())
+        self.pause.on_click(lambda _: self.stop())
+        self.slider.on_update(lambda _: self.on_time(self.slider.value))
+        self._thread = threading.Thread(target=self._run, daemon=True, name="dashboard-player")
+        self._thread.start()
+
+    @property
+    def t(self) -> float:
+        return float(self.slider.value)
+
+    def set_span(self, duration: float, events: dict[str, float]) -> None:
+        """A new rollout: the slider spans [0, duration]; the current time is kept if inside."""
+        self.duration = max(duration, 0.01)
+        t = min(self.t, self.duration)
+        self.slider.max = round(self.duration, 2)
+        self.slider.marks = slider_marks(self.duration, events)
+        self.slider.value = round(t, 2)
+
+    def start(self) -> None:
+        if self.t >= self.duration - 1e-6:
+            self.slider.value = 0.0
+        self._playing.set()
+        self.play.visible, self.pause.visible = False, True
+
+    def stop(self) -> None:
+        self._playing.clear()
+        self.play.visible, self.pause.visible = True, False
+
+    def close(self) -> None:
+        self._stopped.set()
+        self._playing.set()
+
+    def _run(self) -> None:
+        while not self._stopped.is_set():
+            if not self._playing.wait(timeout=0.2):
+                continue
+            last = time.monotonic()
+            while self._playing.is_set() and not self._stopped.is_set():
+                time.sleep(1.0 / FPS)
+                now = time.monotonic()
+                self._advance((now - last) * float(self.speed.value.rstrip("x")))
+                last = now
+
+    def _advance(self, step: float) -> None:
+        t = min(self.t + step, self.duration)
+        self.slider.value = round(t, 2)
+        if t >= self.duration:
+            self.stop()

@@ -1,0 +1,290 @@
+"""One browser tab: its picker, panels, robots and replay, independent of the other tabs.
+
+GUI callbacks only record what was asked and hand the work to the tab's own job thread
+(database reads, scene building), so the panel never waits on the database. The
+dashboard's poller calls `refresh` with fresh picker entries.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import viser
+
+from core.scenarios.standing import SUPPORT_FORCE
+from services.dashboard.actor import GHOST_STYLE, MAIN_STYLE, Actor
+from services.dashboard.player import Player
+from services.dashboard.reader import Reader
+from services.dashboard.replays import FrameStore
+from services.dashboard.study_panel import StudyPanel
+from services.dashboard.study_scene import StudyScene
+from services.dashboard.sweep_panel import SweepPanel
+from services.dashboard.sweep_scene import SweepScene
+from services.dashboard.views import Entry, StudyView, SweepView
+from services.dashboard.widgets import Choice
+
+log = logging.getLogger(__name__)
+
+Key = tuple[str, int]  # ("study" | "sweep", id)
+
+GHOSTED, SIDE_BY_SIDE, HIDDEN = "original ghosted", "original side by side", "original hidden"
+SIDE_OFFSET = (0.0, 0.8, 0.0)
+GHOST_COLOR, GHOST_OPACITY = (235, 150, 50), 0.35
+CAMERA_POSITION, CAMERA_LOOK_AT = (1.7, -1.6, 1.2), (0.1, -0.05, 0.5)
+
+
+def default_selection(study: StudyView) -> int | None:
+    """The best rollout, else the last finished one."""
+    if study.best_index is not None:
+        return study.best_index
+    finished = [r.index for r in study.rollouts if r.finished]
+    return finished[-1] if finished else None
+
+
+class Session:
+    def __init__(self, client: viser.ClientHandle, reader: Reader, frames: FrameStore):
+        self.client = client
+        self.reader = reader
+        self.frames = frames
+        self._lock = threading.RLock()
+        self._jobs = ThreadPoolExecutor(1, thread_name_prefix=f"dashboard-tab{client.client_id}")
+        self.picked: Key | None = None  # the picker's entry
+        self.view: Key | None = None  # what is shown: that entry, or a study of its sweep
+        self.view_entry: Entry | None = None
+        self.study: StudyView | None = None
+        self.sweep: SweepView | None = None
+        self.selected: int | None = None
+        self.entries: list[Entry] = []
+        self._shown: tuple | None = None  # what the robots show: (rollout, its state, original's)
+        self.first_frame_s: float | None = None
+        self.main: Actor | None = None
+        self.original: Actor | None = None
+        self._build_gui()
+        self.study_scene = StudyScene(client)
+        self.sweep_scene = SweepScene(client)
+        self.release = client.scene.add_label("/main/release", "thigh contacts released",
+                                              visible=False)  # fmt: skip
+        client.camera.position, client.camera.look_at = CAMERA_POSITION, CAMERA_LOOK_AT
+        self._submit(self._build_actors)
+
+    # Building ---------------------------------------------------------------------------------
+    def _build_gui(self) -> None:
+        gui = self.client.gui
+        with gui.add_folder("Browse"):
+            self.picker = Choice(gui, "Open", self._pick_entry)
+            self.status = gui.add_markdown("Reading the database…")
+        self.study_panel = StudyPanel(gui, self._pick_rollout)
+        with self.study_panel.folder:
+            self.back = gui.add_button("Back to the sweep", visible=False)
+        self.back.on_click(lambda _: self._back_to_sweep())
+        self.replay = gui.add_folder("Replay", visible=False)
+        with self.replay:
+            self.player = Player(gui, self._render)
+            self.compare = gui.add_dropdown("Compare", (GHOSTED, SIDE_BY_SIDE, HIDDEN))
+            self.timing = gui.add_markdown("")
+        self.compare.on_update(lambda _: self._place_original())
+        self.sweep_panel = SweepPanel(
+            gui,
+            on_study=lambda study_id: self._submit(self._open, ("study", study_id)),
+            on_solver=lambda _: self._show_sweep_targets(),
+        )
+
+    def _build_actors(self) -> None:
+        main = Actor(self.client, "/main", MAIN_STYLE)
+        original = Actor(self.client, "/original", GHOST_STYLE, GHOST_COLOR, GHOST_OPACITY)
+        with self._lock:
+            self.main, self.original = main, original
+
+    def _submit(self, fn, *args) -> None:
+        def run():
+            try:
+                fn(*args)
+            except Exception:  # a failed read must not end the tab's job thread
+                log.exception("dashboard tab %s: %s failed", self.client.client_id, fn.__name__)
+
+        self._jobs.submit(run)
+
+    def close(self) -> None:
+        self.player.close()
+        self._jobs.shutdown(wait=False, cancel_futures=True)
+
+    def _pick_entry(self, key: Key) -> None:
+        with self._lock:
+            self.picked = key
+            entry = next((e for e in self.entries if (e.kind, e.id) == key), None)
+        self._submit(self._open, key, entry)
+
+    # Live updates (poller thread) -------------------------------------------------------------
+    def refresh(self, entries: list[Entry]) -> None:
+        """New picker entries; reload what is shown if it changed."""
+        with self._lock:
+            self.entries = entries
+            self.picker.set_items([((e.kind, e.id), e.label) for e in entries], self.picked)
+            self.status.content = (f"{len(entries)} sweeps and studies, newest first · "
+                                   "live (read-only)")  # fmt: skip
+            if self.picked is None and entries:
+                self.picked = (entries[0].kind, entries[0].id)
+                self.picker.set_items([((e.kind, e.id), e.label) for e in entries], self.picked)
+                self._submit(self._open, self.picked, entries[0])
+                return
+            view = self.view
+        if view is None:
+            return
+        kind, view_id = view
+        entry = (self.reader.study_entry(view_id) if kind == "study"
+                 else next((e for e in entries if (e.kind, e.id) == view), None))  # fmt: skip
+        if entry != self.view_entry or (kind == "sweep" and entry and entry.state == "running"):
+            self._submit(self._open, view, entry)
+
+    def report(self, problem: str) -> None:
+        self.status.content = f"**Database not readable:** {problem}"
+
+    # Opening a study or a sweep (job thread) ---------------------------------------------------
+    def _open(self, key: Key, entry: Entry | None = None) -> None:
+        kind, item_id = key
+        if kind == "sweep":
+            self._open_sweep(item_id, entry)
+        else:
+            self._open_study(item_id, entry)
+
+    def _open_study(self, study_id: int, entry: Entry | None) -> None:
+        started = time.perf_counter()
+        study = self.reader.study(study_id)
+        if study is None:
+            return
+        entry = entry or self.reader.study_entry(study_id)
+        with self._lock:
+            if self.view != ("study", study_id):
+                self._leave_view()
+                self.selected = default_selection(study)
+            elif self.selected is None:
+                self.selected = default_selection(study)
+            reload = self._shown != self._showing(study, self.selected)
+            self.view, self.view_entry, self.study = ("study", study_id), entry, study
+            self.study_panel.show(study, self.selected)
+            self.study_scene.show(study, self.selected)
+            self.back.visible = study.sweep_id is not None
+            self.replay.visible = True
+        if reload:
+            self._load_rollout(self.selected, started)
+
+    @staticmethod
+    def _showing(study: StudyView, index: int | None) -> tuple:
+        """What the robots show for `index` of `study`; a change means reloading them."""
+        row, original = study.rollout(index) if index is not None else None, study.rollout(0)
+        return (study.id, index, row and row.state, original and original.state)
+
+    def _open_sweep(self, sweep_id: int, entry: Entry | None) -> None:
+        sweep = self.reader.sweep(sweep_id)
+        if sweep is None:
+            return
+        studies = self.reader.sweep_studies(sweep_id)
+        rollout_id = self.reader.any_replayed_rollout(sweep_id)
+        frames = None if rollout_id is None else self.frames.get(rollout_id, sweep.scenario)
+        with self._lock:
+            if self.view != ("sweep", sweep_id):
+                self._leave_view()
+            self.picked = self.view = ("sweep", sweep_id)
+            self.view_entry, self.sweep = entry, sweep
+            self.sweep_panel.show(sweep, studies)
+            self._show_sweep_targets()
+            if frames is not None and self.main is not None:
+                self.main.load(frames, paths=False)
+                self.main.show(0.0)
+                self.main.visible = True
+
+    def _leave_view(self) -> None:
+        self.study_panel.folder.visible = False
+        self.sweep_panel.folder.visible = False
+        self.replay.visible = False
+        self.study_scene.clear()
+        self.sweep_scene.clear()
+        self.player.stop()
+        self.study = self.sweep = None
+        self.selected = self._shown = None
+        for actor in (self.main, self.original):
+            if actor is not None:
+                actor.visible = False
+
+    def _show_sweep_targets(self) -> None:
+        with self._lock:
+            if self.sweep is not None:
+                solver = self.sweep_panel.solver_key or self.sweep.solvers[0]
+                self.sweep_scene.show(self.sweep.rows, solver)
+
+    def _back_to_sweep(self) -> None:
+        study = self.study
+        if study is not None and study.sweep_id is not None:
+            self._submit(self._open, ("sweep", study.sweep_id))
+
+    # A rollout ---------------------------------------------------------------------------------
+    def _pick_rollout(self, index: int) -> None:
+        started = time.perf_counter()
+        with self._lock:
+            study = self.study
+            if study is None:
+                return
+            self.selected = index
+            self.study_panel.select(study, index)
+            self.study_scene.select(study, index)
+        self._submit(self._load_rollout, index, started)
+
+    def _load_rollout(self, index: int | None, started: float) -> None:
+        """Read the selected rollout's and the original's frames and show the first frame."""
+        study = self.study
+        if study is None or index is None or self.main is None:
+            return
+        row, original = study.rollout(index), study.rollout(0)
+        frames = None if row is None else self.frames.get(row.id, study.scenario)
+        ghost = None
+        if original is not None and index != 0:
+            ghost = self.frames.get(original.id, study.scenario)
+        support = np.asarray(SUPPORT_FORCE) if study.support else None
+        with self._lock:
+            if self.study is not study or self.selected != index:
+                return  # the user moved on meanwhile
+            self._shown = self._showing(study, index)
+            if frames is None:
+                self.main.frames = None
+                self.main.visible = False
+                self.timing.content = f"#{index} has no replay stored ({row and row.state})."
+                return
+            self.main.load(frames, support)
+            self.original.frames = None
+            if ghost is not None:
+                self.original.load(ghost, support)
+            self.player.set_span(max(frames.duration, ghost.duration if ghost else 0.0),
+                                 frames.events)  # fmt: skip
+            self._place_original()
+            self.main.visible = True
+        self.client.flush()
+        self.first_frame_s = time.perf_counter() - started
+        self.timing.content = f"first frame of #{index} in {self.first_frame_s:.2f} s"
+        log.info("tab %s: first frame of rollout %s in %.3f s", self.client.client_id, row.id,
+                 self.first_frame_s)  # fmt: skip
+
+    def _place_original(self) -> None:
+        with self._lock:
+            if self.original is None:
+                return
+            mode = self.compare.value
+            self.original.root.position = SIDE_OFFSET if mode == SIDE_BY_SIDE else (0, 0, 0)
+            self.original.visible = mode != HIDDEN
+            self._render(self.player.t)
+
+    def _render(self, t: float) -> None:
+        """Pose the robots at time t."""
+        with self._lock:
+            if self.main is None or self.main.frames is None or self.view is None:
+                return
+            i = self.main.show(t)
+            if self.original.visible:
+                self.original.show(t)
+            release = self.main.frames.events.get("contact_release")
+            self.release.visible = release is not None and t >= release
+            if self.release.visible:
+                self.release.position = self.main.frames.base_position[i] + (0.0, 0.0, 0.55)

@@ -1,0 +1,92 @@
+"""The study part of the control panel: title, cost curve, rollout picker, components, thetas."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import viser
+
+from services.dashboard.charts import Bar, bar_chart, table
+from services.dashboard.colors import cost_color
+from services.dashboard.cost_plot import CostPlot
+from services.dashboard.series import components, cost_series, relative_cost
+from services.dashboard.views import RolloutRow, StudyView
+from services.dashboard.widgets import Choice
+
+BEST_BG = "rgba(46,160,67,0.18)"
+SELECTED_BG = "rgba(31,119,180,0.22)"
+
+
+def rollout_label(row: RolloutRow, best_index: int | None) -> str:
+    tags = [f"#{row.index}"]
+    if row.index == 0:
+        tags.append("original")
+    if row.index == best_index:
+        tags.append("best")
+    if row.state == "done":
+        tags.append(f"{relative_cost(row):.3f}")
+    else:
+        tags.append(row.state)
+    return " · ".join(tags)
+
+
+def study_summary(study: StudyView) -> str:
+    finished = sum(r.finished for r in study.rollouts)
+    budget = "?" if study.budget is None else study.budget
+    lines = [f"**{study.scenario}** · solver **{study.solver}** · **{study.state}** · "
+             f"{finished}/{budget} evaluations"]  # fmt: skip
+    if study.target is not None:
+        lines.append("target (" + ", ".join(f"{v:.3f}" for v in study.target) + ") m")
+    if study.case:
+        lines.append(f"case: **{study.case.replace('_', ' ')}**")
+    if study.support:
+        lines.append("with external support")
+    if study.reason:
+        lines.append(study.reason)
+    return "  \n".join(lines)
+
+
+def components_chart(study: StudyView, index: int) -> str:
+    row, original = study.rollout(index), study.rollout(0)
+    if row is None or original is None or row.state != "done" or original.state != "done":
+        return "<p style='font-size:12px'>No costs for this rollout.</p>"
+    bars = [Bar(name, value, cost_color(value)) for name, value in components(row, original)]
+    return bar_chart([("", bars)], title=f"Components of #{index} / original",
+                     reference=1.0, reference_label="original = 1")  # fmt: skip
+
+
+def theta_table(study: StudyView, selected: int | None) -> str:
+    rows, highlight = [], {}
+    for k, r in enumerate(study.rollouts):
+        rel = f"{relative_cost(r):.3f}" if r.state == "done" else r.state
+        rows.append([str(r.index), *(f"{v:.3f}" for v in r.theta), rel])
+        if r.index == selected:
+            highlight[k] = SELECTED_BG
+        elif r.index == study.best_index:
+            highlight[k] = BEST_BG
+    return table(("#", "x", "y", "z", "j_c/j_c'"), rows, highlight)
+
+
+class StudyPanel:
+    def __init__(self, gui: viser.GuiApi, on_rollout: Callable[[int], None]):
+        self.folder = gui.add_folder("Study", visible=False)
+        with self.folder:
+            self.title = gui.add_markdown("")
+            self.info = gui.add_markdown("")
+            self.plot = CostPlot(gui)
+            self.rollout = Choice(gui, "Rollout", on_rollout)
+            self.components = gui.add_html("")
+            self.thetas = gui.add_html("")
+
+    def show(self, study: StudyView, selected: int | None) -> None:
+        self.title.content = f"### {study.name}"
+        self.info.content = study_summary(study)
+        self.plot.update(cost_series(study.rollouts))
+        items = [(r.index, rollout_label(r, study.best_index)) for r in study.rollouts]
+        self.rollout.set_items(items, selected)
+        self.select(study, selected)
+        self.folder.visible = True
+
+    def select(self, study: StudyView, selected: int | None) -> None:
+        self.components.content = "" if selected is None else components_chart(study, selected)
+        self.thetas.content = theta_table(study, selected)

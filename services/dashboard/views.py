@@ -1,0 +1,100 @@
+"""Plain snapshots of stored rows, detached from any database session."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from datetime import datetime
+from typing import Any
+
+COMPONENTS = ("total", "tracking", "goal", "energy")
+FINISHED = ("done", "failed")
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A line of the picker: a sweep or a study, with its state and progress."""
+
+    kind: str  # "sweep" or "study"
+    id: int
+    name: str
+    state: str
+    done: int  # finished evaluations (study) or finished studies (sweep)
+    total: int | None  # budget (study) or number of studies (sweep); None if not known yet
+    created_at: datetime
+
+    @property
+    def key(self) -> str:
+        return f"{self.kind} {self.id}"
+
+    @property
+    def label(self) -> str:
+        total = "?" if self.total is None else self.total
+        return f"{self.kind} {self.id} · {self.name} · {self.state} · {self.done}/{total}"
+
+
+@dataclass(frozen=True)
+class RolloutRow:
+    """One evaluation of a study, without its replay data."""
+
+    id: int
+    index: int
+    state: str
+    theta: tuple[float, ...]
+    j_c: float | None = None
+    relative: dict[str, float | None] = field(default_factory=dict)
+    tracking: dict[str, float] = field(default_factory=dict)
+    goal: dict[str, float] = field(default_factory=dict)
+    energy: float | None = None
+    t_end: float | None = None
+    attained: bool | None = None
+    fell: bool | None = None
+    error: str | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.state in FINISHED
+
+
+@dataclass(frozen=True)
+class StudyView:
+    """A study and its evaluations, as stored."""
+
+    id: int
+    name: str
+    scenario: str
+    solver: str
+    state: str
+    reason: str | None
+    params: dict[str, Any]
+    lower: tuple[float, ...] | None
+    upper: tuple[float, ...] | None
+    theta0: tuple[float, ...] | None
+    budget: int | None
+    best_index: int | None
+    case: str | None
+    sweep_id: int | None
+    rollouts: tuple[RolloutRow, ...]
+
+    @property
+    def target(self) -> tuple[float, float, float] | None:
+        target = self.params.get("target")
+        return tuple(target) if target is not None else None
+
+    @property
+    def support(self) -> bool:
+        return bool(self.params.get("support"))
+
+    def rollout(self, index: int) -> RolloutRow | None:
+        return next((r for r in self.rollouts if r.index == index), None)
+
+
+@dataclass(frozen=True)
+class SweepView:
+    """A sweep, one flat row per study (`services.store.sweeps.study_table`) and its summary."""
+
+    id: int
+    name: str
+    scenario: str
+    solvers: tuple[str, ...]
+    rows: tuple[dict[str, Any], ...]
+    summary: dict[str, Any]
