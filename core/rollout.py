@@ -10,9 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.costs import CostBreakdown, TaskTrace, compatibility_cost
+from core.costs import SAMPLE_PERIOD, CostBreakdown, TaskTrace, compatibility_cost
 
-SAMPLE_PERIOD = 0.01
 REPLAY_PERIOD = 0.04
 """Replay frames every 40 ms (25 fps): a 10 s rollout stays well under 100 KB."""
 
