@@ -54,3 +54,22 @@ def test_support_force_is_applied_and_standing_still_works():
     forces = supported.setup.sim.data.xfrc_applied
     assert np.count_nonzero(forces[:, :3]) == 4  # (3.7, 0, 3.7) N on each forearm
     assert rollout.summary["stood"]
+
+
+def test_bo_study_finds_a_middle_waypoint_that_stands(scenario):
+    """Algorithm 1 on the real scenario: the optimized middle waypoint stands (seed Fig. 6)."""
+    from core.solvers import make_solver
+    from core.study import TCOStudy, run_study
+
+    study = TCOStudy(make_solver("bo", scenario.lower, scenario.upper, scenario.theta0, seed=0),
+                     scenario.theta0, budget=3)
+    result = run_study(study, lambda theta: _cost(scenario.run(theta)))
+    assert result.original_payload.summary["fell"]
+    best = result.best_payload.summary
+    assert best["stood"] and result.best_relative_cost < 0.5
+    assert result.best_theta[0] > scenario.seated_com[0] + 0.05  # moved forward
+    assert result.best_theta[2] < scenario.seated_com[2]  # and lower, before the release
+
+
+def _cost(rollout):
+    return (None if rollout.failed else rollout.cost.total), rollout
