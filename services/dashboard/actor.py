@@ -38,6 +38,7 @@ class Actor:
         self.name = root
         self.style = style
         self.robot = RobotView(client, f"{root}/robot", color, opacity)
+        self._t = 0.0
         self.frames: Frames | None = None
         self.support_force: np.ndarray | None = None
         self._paths: list[viser.SceneNodeHandle] = []
@@ -87,6 +88,7 @@ class Actor:
         frames = self.frames
         if frames is None or len(frames) == 0:
             return 0
+        self._t = t
         i = frames.index_at(t)
         links = SUPPORT_LINKS if self.support_force is not None else ()
         positions = self.robot.show(frames.base_position[i], frames.base_wxyz[i],
@@ -99,6 +101,14 @@ class Actor:
         if links:
             self._show_arrows(positions)
         return i
+
+    def restyle(self, color=None, opacity=None) -> None:
+        """Rebuild the robot in another colour (None: the URDF's) and opacity, same pose."""
+        visible = self.robot.visible
+        self.robot.remove()
+        self.robot = RobotView(self.client, f"{self.name}/robot", color, opacity)
+        if visible:
+            self.show(self._t)
 
     def _show_arrows(self, positions: dict[str, np.ndarray]) -> None:
         starts = np.array([positions[link] for link in SUPPORT_LINKS])

@@ -62,8 +62,8 @@ def bar_chart(
             parts.append(f'<text x="{x + 3:.1f}" y="{y + 11}" style="{FONT};fill:#444">'
                          f"{escape(reference_label)}</text>")  # fmt: skip
         y += 14
-    return (f'<svg viewBox="0 0 {WIDTH} {y + 4}" width="100%" role="img" '
-            f'aria-label="{escape(title)}">{"".join(parts)}</svg>')  # fmt: skip
+    return (f'<div style="padding:0 0.75em"><svg viewBox="0 0 {WIDTH} {y + 4}" width="100%" '
+            f'role="img" aria-label="{escape(title)}">{"".join(parts)}</svg></div>')  # fmt: skip
 
 
 def _bar(bar: Bar, y: int, scale: float) -> str:
@@ -98,6 +98,6 @@ def table(
         style = f' style="background:{highlight[k]}"' if k in highlight else ""
         cells = "".join(f'<td style="{cell}">{escape(v)}</td>' for v in row)
         body.append(f"<tr{style}>{cells}</tr>")
-    return (f'<div style="max-height:260px;overflow-y:auto;{FONT}">'
+    return (f'<div style="max-height:260px;overflow-y:auto;padding:0 0.75em;{FONT}">'
             f'<table style="border-collapse:collapse;width:100%"><thead><tr>{head}</tr></thead>'
             f'<tbody>{"".join(body)}</tbody></table></div>')  # fmt: skip

@@ -27,18 +27,21 @@ def slider_marks(duration: float, events: dict[str, float]) -> tuple[tuple[float
 
 
 class Player:
-    def __init__(self, gui: viser.GuiApi, on_time: Callable[[float], None]):
+    """Controls added to `folder` (a folder of `gui`)."""
+
+    def __init__(self, gui: viser.GuiApi, folder: viser.GuiFolderHandle,
+                 on_time: Callable[[float], None]):  # fmt: skip
+        self.gui, self.folder = gui, folder
         self.on_time = on_time
         self.play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
         self.pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE, visible=False)
         self.speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1x")
-        self.slider = gui.add_slider("Time (s)", 0.0, 1.0, 0.01, 0.0, marks=((0.0, "0 s"),))
+        self.slider = self._watch(gui.add_slider("Time (s)", 0.0, 1.0, 0.01, 0.0))
         self.duration = 0.0
         self._playing = threading.Event()
         self._stopped = threading.Event()
         self.play.on_click(lambda _: self.start())
         self.pause.on_click(lambda _: self.stop())
-        self.slider.on_update(lambda _: self.on_time(self.slider.value))
         self._thread = threading.Thread(target=self._run, daemon=True, name="dashboard-player")
         self._thread.start()
 
@@ -46,13 +49,23 @@ class Player:
     def t(self) -> float:
         return float(self.slider.value)
 
+    def _watch(self, slider: viser.GuiSliderHandle) -> viser.GuiSliderHandle:
+        slider.on_update(lambda _: self.on_time(slider.value))
+        return slider
+
     def set_span(self, duration: float, events: dict[str, float]) -> None:
-        """A new rollout: the slider spans [0, duration]; the current time is kept if inside."""
+        """A new rollout: the slider spans [0, duration] with the rollout's event marks; the
+        current time is kept if inside. (Viser has no setter for marks: a new slider.)"""
         self.duration = max(duration, 0.01)
-        t = min(self.t, self.duration)
-        self.slider.max = round(self.duration, 2)
-        self.slider.marks = slider_marks(self.duration, events)
-        self.slider.value = round(t, 2)
+        t = round(min(self.t, self.duration), 2)
+        old = self.slider
+        with self.folder:
+            self.slider = self._watch(self.gui.add_slider(
+                "Time (s)", 0.0, round(self.duration, 2), 0.01, t,
+                marks=slider_marks(self.duration, events), order=old.order,
+            ))  # fmt: skip
+        old.remove()
+        self.on_time(t)
 
     def start(self) -> None:
         if self.t >= self.duration - 1e-6:

@@ -34,6 +34,18 @@ Key = tuple[str, int]  # ("study" | "sweep", id)
 GHOSTED, SIDE_BY_SIDE, HIDDEN = "original ghosted", "original side by side", "original hidden"
 SIDE_OFFSET = (0.0, 0.8, 0.0)
 GHOST_COLOR, GHOST_OPACITY = (235, 150, 50), 0.35
+SEE_THROUGH_COLOR, SEE_THROUGH_OPACITY = (190, 195, 205), 0.3
+LEGEND = (
+    "<span style='color:rgb(31,119,180)'>■</span> CoM, "
+    "<span style='color:rgb(140,190,230)'>■</span> its reference · "
+    "<span style='color:rgb(120,50,170)'>■</span> hand, "
+    "<span style='color:rgb(200,160,225)'>■</span> its reference · "
+    "<span style='color:rgb(235,150,50)'>■</span> original (ghost) · target: "
+    "<span style='color:rgb(46,160,67)'>●</span> reachable "
+    "<span style='color:rgb(245,140,20)'>●</span> possibly "
+    "<span style='color:rgb(214,39,40)'>●</span> unreachable · "
+    "evaluated thetas in the box: green better than the original, red worse"
+)
 CAMERA_POSITION, CAMERA_LOOK_AT = (1.7, -1.6, 1.2), (0.1, -0.05, 0.5)
 
 
@@ -83,10 +95,14 @@ class Session:
         self.back.on_click(lambda _: self._back_to_sweep())
         self.replay = gui.add_folder("Replay", visible=False)
         with self.replay:
-            self.player = Player(gui, self._render)
+            self.player = Player(gui, self.replay, self._render)
             self.compare = gui.add_dropdown("Compare", (GHOSTED, SIDE_BY_SIDE, HIDDEN))
+            self.see_through = gui.add_checkbox("See-through robot", False,
+                                                hint="show the CoM path and thetas inside")
             self.timing = gui.add_markdown("")
+            gui.add_html(f"<div style='font-size:11px;padding:0 0.75em'>{LEGEND}</div>")
         self.compare.on_update(lambda _: self._place_original())
+        self.see_through.on_update(lambda _: self._submit(self._restyle_main))
         self.sweep_panel = SweepPanel(
             gui,
             on_study=lambda study_id: self._submit(self._open, ("study", study_id)),
@@ -98,6 +114,15 @@ class Session:
         original = Actor(self.client, "/original", GHOST_STYLE, GHOST_COLOR, GHOST_OPACITY)
         with self._lock:
             self.main, self.original = main, original
+
+    def _restyle_main(self) -> None:
+        with self._lock:
+            if self.main is None:
+                return
+            if self.see_through.value:
+                self.main.restyle(SEE_THROUGH_COLOR, SEE_THROUGH_OPACITY)
+            else:
+                self.main.restyle()
 
     def _submit(self, fn, *args) -> None:
         def run():
@@ -124,8 +149,8 @@ class Session:
         with self._lock:
             self.entries = entries
             self.picker.set_items([((e.kind, e.id), e.label) for e in entries], self.picked)
-            self.status.content = (f"{len(entries)} sweeps and studies, newest first · "
-                                   "live (read-only)")  # fmt: skip
+            self.status.content = (f"{len(entries)} entries (sweeps and studies outside "
+                                   "sweeps), newest first · live, read-only")  # fmt: skip
             if self.picked is None and entries:
                 self.picked = (entries[0].kind, entries[0].id)
                 self.picker.set_items([((e.kind, e.id), e.label) for e in entries], self.picked)

@@ -15,6 +15,7 @@ from services.dashboard.series import relative_cost
 from services.dashboard.views import StudyView
 
 ROOT = "/study"
+GHOST_TARGET = "/original/target"
 
 
 @cache
@@ -55,11 +56,12 @@ class StudyScene:
     def show(self, study: StudyView, selected: int | None) -> None:
         """Draw (or redraw, as rollouts arrive) the overlays of `study`."""
         s = self.scene
-        if study.target is not None:
-            self._put("target", s.add_icosphere(
-                f"{ROOT}/target", ATTAIN_RADIUS, case_color(study.case), opacity=0.6,
-                position=study.target, cast_shadow=False,
-            ))  # fmt: skip
+        for key, name in (("target", f"{ROOT}/target"), ("ghost_target", GHOST_TARGET)):
+            if study.target is not None:  # the original, moved aside, keeps its own target
+                self._put(key, s.add_icosphere(
+                    name, ATTAIN_RADIUS, case_color(study.case), opacity=0.6,
+                    position=study.target, cast_shadow=False,
+                ))  # fmt: skip
         if study.lower is not None and study.upper is not None:
             lower, upper = np.array(study.lower), np.array(study.upper)
             self._put("box", s.add_box(
