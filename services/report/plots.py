@@ -32,7 +32,7 @@ def _save(fig, path: Path) -> Path:
 def targets_figure(path: Path, solvers: list[str], points: dict[str, list], box) -> Path:
     """Seed Fig. 3a: the targets seen from above (x, y) and from the side (x, z), coloured
     by case, one row per solver; `box` = (lower, upper) of the CoM goal (the support area)."""
-    fig, axes = plt.subplots(len(solvers), 2, figsize=(11, 4.6 * len(solvers)), squeeze=False,
+    fig, axes = plt.subplots(len(solvers), 2, figsize=(12.5, 4.6 * len(solvers)), squeeze=False,
                              gridspec_kw={"width_ratios": [1.0, 1.1]})  # fmt: skip
     lower, upper = box
     every = np.array([p for s in solvers for p, _ in points[s]]).reshape(-1, 3)
@@ -58,7 +58,8 @@ def targets_figure(path: Path, solvers: list[str], points: dict[str, list], box)
             ax.grid(alpha=0.3)
             view = "top view" if name == "y" else "side view"
             ax.set_title(f"{SOLVER_LABEL.get(solver, solver)}: {view}")
-        row[0].legend(fontsize=8, loc="lower right")
+        row[1].legend(*row[0].get_legend_handles_labels(), fontsize=8, loc="upper left",
+                      bbox_to_anchor=(1.02, 1.0))  # fmt: skip
     fig.tight_layout()
     return _save(fig, path)
 

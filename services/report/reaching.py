@@ -44,6 +44,23 @@ def run_section(data: SweepData) -> str:
     return table(["", ""], rows)
 
 
+def partial_note(data: SweepData) -> str | None:
+    """A warning when the sweep has not finished: the statistics cover finished studies."""
+    progress = data.summary["progress"]
+    if progress["finished"] == progress["studies"]:
+        return None
+    counts = []
+    for solver in data.solvers:
+        mine = [r for r in data.rows if r["solver"] == solver]
+        done = sum(r["case"] is not None for r in mine)
+        counts.append(f"{SOLVER_LABEL.get(solver, solver)} {done}/{len(mine)}")
+    per_solver = ", ".join(counts)
+    return (f"**Partial: {progress['finished']} of {progress['studies']} studies had finished "
+            f"when this report was made** (classified per solver: {per_solver}). Every "
+            "statistic below covers the finished studies only, and the solvers did not finish "
+            "at the same pace, so they cover different targets.")
+
+
 def share_section(data: SweepData) -> str:
     header = ["solver", *(CASE_LABEL[c] for c in CASES), "not classified"]
     rows = []
@@ -135,6 +152,7 @@ def write_reaching_report(url: str, sweep_id: int, out: Path, command: str,
     items = checks(data)
     parts = [
         f"# Reaching sweep {data.id}: {data.name}", generated_line(command),
+        *filter(None, [partial_note(data)]),
         "## Run", run_section(data),
         "## Targets by case (seed Fig. 3a)",
         "A target is *reachable* when the original rollout attains it (hand within 3 cm), "
