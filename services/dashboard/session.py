@@ -299,6 +299,7 @@ class Session:
             mode = self.compare.value
             self.original.root.position = SIDE_OFFSET if mode == SIDE_BY_SIDE else (0, 0, 0)
             self.original.visible = mode != HIDDEN
+            self.study_scene.show_ghost_target(mode == SIDE_BY_SIDE)
             self._render(self.player.t)
 
     def _render(self, t: float) -> None:

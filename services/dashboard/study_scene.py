@@ -41,6 +41,7 @@ class StudyScene:
     def __init__(self, client: viser.ClientHandle):
         self.scene = client.scene
         self._nodes: dict[str, viser.SceneNodeHandle] = {}
+        self._ghost_target = False
 
     def _put(self, key: str, handle: viser.SceneNodeHandle) -> None:
         old = self._nodes.pop(key, None)
@@ -61,6 +62,7 @@ class StudyScene:
                 self._put(key, s.add_icosphere(
                     name, ATTAIN_RADIUS, case_color(study.case), opacity=0.6,
                     position=study.target, cast_shadow=False,
+                    visible=key == "target" or self._ghost_target,
                 ))  # fmt: skip
         if study.lower is not None and study.upper is not None:
             lower, upper = np.array(study.lower), np.array(study.upper)
@@ -81,6 +83,12 @@ class StudyScene:
             self._put("bench", s.add_box(
                 f"{ROOT}/bench", (150, 110, 70), (sx, sy, top), position=(x, 0.0, top / 2),
             ))  # fmt: skip
+
+    def show_ghost_target(self, visible: bool) -> None:
+        """The original moved aside (side by side) shows its own copy of the target."""
+        self._ghost_target = visible
+        if "ghost_target" in self._nodes:
+            self._nodes["ghost_target"].visible = visible
 
     def select(self, study: StudyView, index: int | None) -> None:
         """Ring the selected evaluation's theta."""
