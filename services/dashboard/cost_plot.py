@@ -36,10 +36,10 @@ class CostPlot:
         self.handle = gui.add_uplot(
             plot_data(CostSeries(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, bool))),
             SERIES,
-            title="Relative cost j_c / j_c'",
-            scales={"x": {"time": False, "auto": True}},
+            title="Relative cost j_c / j_c' (log scale)",
+            scales={"x": {"time": False, "auto": True}, "y": {"distr": 3, "log": 10}},
             axes=({"label": "evaluation"}, {"label": "j_c / j_c'"}),
-            aspect=1.5,
+            aspect=1.25,
         )
 
     def update(self, series: CostSeries) -> None:

@@ -64,5 +64,6 @@ class SweepPanel:
                                        reference=1.0, reference_label="original = 1")  # fmt: skip
         self.evaluations.content = bar_chart(case_bars(sweep, "evaluations"),
                                              title="Evaluations per case (mean ± std)")
-        self.study.set_items([(e.id, e.label) for e in studies], self.study.key)
+        self.study.set_items([(None, "choose one of its studies…")]
+                             + [(e.id, e.label) for e in studies], None)  # fmt: skip
         self.folder.visible = True

@@ -192,7 +192,7 @@ def test_page_shows_the_study_and_its_cost_plot(tab):
     tab.wait_for_selector(".uplot canvas", timeout=30_000)
     box = tab.locator(".uplot").first.bounding_box()
     assert box["width"] > 200 and box["height"] > 100, box
-    assert tab.get_by_text("Relative cost j_c / j_c'").count() == 1
+    assert tab.get_by_text("Relative cost j_c / j_c' (log scale)").count() == 1
     ARTIFACTS.mkdir(exist_ok=True)
     tab.screenshot(path=ARTIFACTS / "dashboard_study.png")
 
