@@ -1,111 +1,15 @@
-"""Real deployments for end-to-end tests: worker processes, a database and a broker.
-
-`embedded`: SQLite (WAL) and the filesystem broker in a temporary data folder, as `tcopt up`.
-`scaleout`: a fresh PostgreSQL database and Redis (a random database number and queue name,
-so that parallel runs do not collide). Leases and the reaper run on short clocks here.
-"""
+"""Fixtures of the end-to-end tests: an embedded and a scale-out deployment, a Redis of our
+own to restart. The machinery lives in e2e_support."""
 
 from __future__ import annotations
 
-import os
 import secrets
-import signal
-import socket
-import subprocess
-import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from pathlib import Path
 
 import pytest
-from fastapi.testclient import TestClient
+from e2e_support import Deployment, RedisServer
 
-from services.api.app import create_app
-from services.cli.up import worker_command
-from services.settings import Settings
 from services.store.migrate import upgrade
 from services.store.scratch import scratch_database
-
-TOKEN = "e2e-token"
-FAST_CLOCKS = {
-    "TCOPT_HEARTBEAT_S": "0.5",
-    "TCOPT_LEASE_TIMEOUT_S": "4",
-    "TCOPT_REAPER_INTERVAL_S": "1",
-    "TCOPT_REQUEUE_AFTER_S": "3",
-}
-
-
-def wait_for(predicate: Callable[[], object], timeout_s: float, what: str, every: float = 0.3):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(every)
-    raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
-
-
-@dataclass
-class Deployment:
-    data_dir: Path
-    database_url: str
-    broker_url: str | None
-    queue: str = "tcopt"
-    workers: list[subprocess.Popen] = field(default_factory=list)
-
-    @property
-    def env(self) -> dict[str, str]:
-        env = os.environ | FAST_CLOCKS | {
-            "TCOPT_DATA_DIR": str(self.data_dir),
-            "DATABASE_URL": self.database_url,
-            "TCOPT_QUEUE": self.queue,
-            "TCOPT_API_TOKEN": TOKEN,
-        }
-        if self.broker_url:
-            env["BROKER_URL"] = self.broker_url
-        else:
-            env.pop("BROKER_URL", None)
-        return env
-
-    @property
-    def settings(self) -> Settings:
-        return Settings(data_dir=self.data_dir, database_url=self.database_url,
-                        broker_url=self.broker_url, queue=self.queue, api_token=TOKEN)  # fmt: skip
-
-    def start_worker(self) -> subprocess.Popen:
-        index = len(self.workers) + 1
-        log = open(self.data_dir / f"worker{index}.log", "w")  # noqa: SIM115 (kept open)
-        process = subprocess.Popen(
-            worker_command(index, 1), env=self.env, stdout=log, stderr=subprocess.STDOUT,
-            start_new_session=True, cwd=Path(__file__).resolve().parents[2],
-        )  # fmt: skip
-        self.workers.append(process)
-        return process
-
-    def kill(self, process: subprocess.Popen) -> None:
-        """SIGKILL a worker and its pool children at once, as an OOM kill or a crash."""
-        os.killpg(process.pid, signal.SIGKILL)
-        process.wait()
-
-    def stop(self) -> None:
-        for process in self.workers:
-            if process.poll() is None:
-                process.send_signal(signal.SIGTERM)
-        for process in self.workers:
-            try:
-                process.wait(20)
-            except subprocess.TimeoutExpired:
-                os.killpg(process.pid, signal.SIGKILL)
-                process.wait()
-
-    def api(self) -> TestClient:
-        return TestClient(create_app(self.settings), headers={"Authorization": f"Bearer {TOKEN}"})
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture
@@ -130,39 +34,6 @@ def scaleout(tmp_path, postgres_url):
     deployment = Deployment(tmp_path, postgres_url, broker, queue=f"tcopt-{secrets.token_hex(4)}")
     yield deployment
     deployment.stop()
-
-
-class RedisServer:
-    """A redis-server of our own (no persistence), which the test may restart."""
-
-    def __init__(self, directory: Path):
-        self.port = free_port()
-        self.directory = directory
-        self.process: subprocess.Popen | None = None
-
-    @property
-    def url(self) -> str:
-        return f"redis://127.0.0.1:{self.port}/0"
-
-    def start(self) -> None:
-        self.process = subprocess.Popen(
-            ["redis-server", "--port", str(self.port), "--bind", "127.0.0.1", "--save", "",
-             "--appendonly", "no", "--dir", str(self.directory)],
-            stdout=subprocess.DEVNULL, start_new_session=True,
-        )  # fmt: skip
-        wait_for(self._answers, 10, "redis-server to accept connections")
-
-    def _answers(self) -> bool:
-        try:
-            with socket.create_connection(("127.0.0.1", self.port), timeout=0.5) as s:
-                s.sendall(b"PING\r\n")
-                return s.recv(16).startswith(b"+PONG")
-        except OSError:
-            return False
-
-    def kill(self) -> None:
-        self.process.send_signal(signal.SIGKILL)
-        self.process.wait()
 
 
 @pytest.fixture

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import httpx
-from conftest import free_port, wait_for
+from e2e_support import free_port, wait_for
 
 TCOPT = str(Path(sys.executable).parent / "tcopt")  # the installed console script
 

@@ -9,8 +9,7 @@ from __future__ import annotations
 import os
 import time
 
-from conftest import Deployment, wait_for
-from helpers import assert_exact_evaluations, wait_finished
+from e2e_support import Deployment, assert_exact_evaluations, wait_finished, wait_for
 from sqlalchemy import select
 
 from services.store.db import session_scope

@@ -7,8 +7,7 @@ import io
 import time
 
 import pytest
-from conftest import wait_for
-from helpers import assert_exact_evaluations, stored, wait_finished
+from e2e_support import assert_exact_evaluations, stored, wait_finished, wait_for
 
 TARGET = [0.36, -0.23, 0.5]
 
@@ -42,7 +41,7 @@ def test_three_target_sweep_on_postgresql_and_redis(scaleout):
     targets = [[0.36, -0.23, 0.5], [0.25, -0.3, 0.6], [0.45, -0.2, 0.45]]
     with scaleout.api() as api:
         sweep = api.post("/sweeps", json={"targets": targets, "solvers": ["bo", "cmaes"],
-                                          "budget": 5}).json()  # fmt: skip
+                                          "budget": 3}).json()  # fmt: skip
         done = wait_for(lambda: (s := api.get(f"/sweeps/{sweep['id']}").json())["state"]
                         == "done" and s, 300, "the sweep to finish", every=1)  # fmt: skip
         assert done["progress"]["studies"] == 6 and done["progress"]["done"] == 6

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest import TOKEN
+from service_support import TOKEN
 
 from services.store.db import session_scope
 from services.store.models import Rollout, Study

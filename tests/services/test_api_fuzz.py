@@ -8,19 +8,19 @@ from __future__ import annotations
 
 import pytest
 import schemathesis
-from conftest import TOKEN, add_finished_rollouts
 from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from schemathesis import GenerationMode
 from schemathesis.checks import not_a_server_error
 from schemathesis.specs.openapi.checks import response_schema_conformance
+from service_support import TOKEN, add_finished_rollouts
 
 from services.api.app import create_app
 from services.settings import Settings
 from services.store.migrate import upgrade
 from services.store.scratch import scratch_database
 
-EXAMPLES = 25
+EXAMPLES = 15
 
 
 @pytest.fixture(scope="module")

@@ -35,10 +35,10 @@ def test_sqlite_runs_in_wal_mode(sqlite_url):
         assert connection.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
 
 
-@pytest.mark.parametrize("backend", ["sqlite_url", "pg_url"])
-def test_parallel_start_ups_migrate_once(backend, request, tmp_path):
-    """Workers scaled to N start at once: each runs the upgrade, the lock makes it safe."""
-    url = request.getfixturevalue(backend)
+def test_parallel_start_ups_migrate_once(pg_url, tmp_path):
+    """Workers scaled to N start at once: each runs the upgrade, the advisory lock makes it
+    safe (on SQLite, `tcopt up` migrates before it starts any child)."""
+    url = pg_url
     env = os.environ | {"DATABASE_URL": url, "TCOPT_DATA_DIR": str(tmp_path)}
     processes = [
         subprocess.Popen([sys.executable, "-m", "services.store.migrate"], env=env,
