@@ -50,7 +50,7 @@ OptionValue = (
     | Annotated[Text, Field(max_length=200)]
 )
 OptionKey = Annotated[Text, Field(min_length=1, max_length=64)]
-RESERVED_OPTIONS = frozenset({"target", "com_goal", "support", "controller"})
+RESERVED_OPTIONS = frozenset({"target", "com_goal", "support", "com_middle", "controller"})
 
 
 def _unreserved(options: dict) -> dict:
@@ -122,6 +122,9 @@ class ReachingStudy(StudyCommon):
 class StandingStudy(StudyCommon):
     scenario: Literal["standing"]
     support: bool = Field(default=False, description="External support on the forearms.")
+    com_middle: Vector3 | None = Field(
+        default=None, description="Original middle CoM waypoint (default: the seated CoM)."
+    )
 
 
 StudyCreate = Annotated[ReachingStudy | StandingStudy, Field(discriminator="scenario")]

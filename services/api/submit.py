@@ -30,6 +30,8 @@ def study_fields(request: ReachingStudy | StandingStudy) -> dict[str, Any]:
         default_name = f"reaching {_fmt(request.target)} {request.solver}"
     else:
         params["support"] = request.support
+        if request.com_middle is not None:
+            params["com_middle"] = request.com_middle
         default_name = f"standing {'with' if request.support else 'without'} support "
         default_name += request.solver
     solver_options = {} if request.batch_size is None else {"batch_size": request.batch_size}

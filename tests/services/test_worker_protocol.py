@@ -289,3 +289,16 @@ def test_non_finite_numbers_are_stored_as_null(executor):
     executor._store(job, odd)
     _, rollouts = rows(executor, study_id)
     assert rollouts[0].summary == {"rtf": None, "com_final": [None, 0.0, 1.0]}
+
+
+def test_a_standing_study_starts_from_its_scenario(executor):
+    with session_scope(executor.url, write=True) as session:
+        study_id = create_study(
+            session, name="s", scenario="standing", params={"support": True}, solver="bo",
+            solver_options={}, seed=0, budget=None,
+        ).id  # fmt: skip
+    executor.start(study_id)
+    study, rollouts = rows(executor, study_id)
+    assert study.state == "running" and study.budget == 50
+    assert len(rollouts) == 1 and rollouts[0].theta == study.theta0
+    assert all(lo < hi for lo, hi in zip(study.lower, study.upper, strict=True))
