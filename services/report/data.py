@@ -93,6 +93,26 @@ def load_studies(url: str, study_ids: list[int]) -> list[StudyData]:
     return out
 
 
+ROLLOUT_COLUMNS = ("index", "generation", "theta", "state", "attempts", "j_c", "rel_total",
+                   "rel_tracking", "rel_goal", "rel_energy", "tracking", "goal", "energy",
+                   "t_end", "stood", "fell", "attained", "wall_s", "error", "summary")
+STUDY_COLUMNS = ("id", "name", "scenario", "params", "solver", "seed", "budget", "state",
+                 "reason", "best_index", "lower", "upper", "theta0", "created_at", "finished_at")
+
+
+def export_studies(url: str, study_ids: list[int]) -> list[dict[str, Any]]:
+    """The studies' rows with all their rollouts' rows (no replay data), JSON-able."""
+    out = []
+    with session_scope(url) as session:
+        for study_id in study_ids:
+            study = session.get(Study, study_id)
+            row = {c: getattr(study, c) for c in STUDY_COLUMNS}
+            row["rollouts"] = [{c: getattr(r, c) for c in ROLLOUT_COLUMNS}
+                               for r in study.rollouts]  # fmt: skip
+            out.append(row)
+    return out
+
+
 def load_rollout(url: str, rollout_id: int) -> tuple[Study, Rollout]:
     with session_scope(url) as session:
         rollout = session.get(Rollout, rollout_id)

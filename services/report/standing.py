@@ -3,13 +3,15 @@ original (Fig. 8), time to reach z = 0.5 m, snapshots (Fig. 10), the seed beside
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
+import numpy as np
 import pinocchio as pin
 
 from core.costs import CostBreakdown, relative_costs
 from services.report import seed
-from services.report.data import StudyData, load_replay, load_studies
+from services.report.data import StudyData, export_studies, load_replay, load_studies
 from services.report.markdown import duration, generated_line, num, table
 from services.report.plots import (
     COMPONENTS,
@@ -184,7 +186,34 @@ def _theta(theta) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in theta) + ")"
 
 
-def comparison(grouped, items) -> str:
+def fall_facts(url: str, original: Rollout | None) -> list[str]:
+    """What the original's replay shows about its fall (CoM lag at the release, sinking)."""
+    if original is None or not original.fell:
+        return []
+    replay = load_replay(url, original.id)
+    t, com, ref = replay["t"], replay["com"], replay["com_ref"]
+    s = original.summary or {}
+    facts = []
+    fall = s.get("fall_time")
+    if fall is not None:
+        i = int(np.abs(t - fall).argmin())
+        peak = int(np.argmax(np.where(t >= fall, com[:, 2], -np.inf)))
+        facts.append(
+            f"Our original is flagged as fallen at {fall:.2f} s because its CoM already trails "
+            f"its reference by {np.linalg.norm(com[i] - ref[i]):.2f} m when the thigh contacts "
+            f"are released (more than the 0.10 m fall threshold); it physically topples "
+            f"backwards a little later, its CoM height peaking at {t[peak]:.1f} s and then "
+            f"dropping, close to the seed's 2.7 s.")  # fmt: skip
+    if com[:, 2].min() < 0:
+        facts.append(
+            f"After the fall its CoM goes down to z = {com[:, 2].min():.2f} m, below the floor: "
+            "only the soles and the thigh boxes collide in our scene, so a fallen robot sinks "
+            "and its tracking and goal errors keep growing until the time limit. This inflates "
+            "the original's cost, the denominator of every percentage here.")  # fmt: skip
+    return facts
+
+
+def comparison(url: str, grouped, items) -> str:
     held = [s for s, h, _ in items if h]
     missed = [f"{s} ({n})" for s, h, n in items if h is False]
     text = [f"Where we agree with the seed: {'; '.join(held) or 'nowhere yet'}."]
@@ -199,12 +228,21 @@ def comparison(grouped, items) -> str:
     text.append(f"j_c in percent of the original: ours {ours}; the seed's {seeds}. The "
                 f"seed's original lost balance at about {seed.STANDING_FALL_TIME} s and its "
                 f"support made reaching z = 0.5 m over {seed.STANDING_HEIGHT_RATIO}x faster.")
+    first = next(iter(grouped.values()))
+    text += fall_facts(url, first["plain"].original)
+    support = first.get("support")
+    if support is not None and support.original is not None and support.original.fell:
+        text.append(
+            "The original motion falls with the support too, where the seed's cost only 13 % "
+            "of the original's: our weighted-QP controller does not know of the external "
+            "forces (the seed's support-exploiting controller of its section 2 does), and "
+            "2 x 5.2 N on the forearms is small against the robot's weight acting several "
+            "centimetres behind the heels at the release.")  # fmt: skip
     text.append(
-        "Why numbers may differ: a fall makes the original's cost large and that cost is "
-        "every percentage's denominator, so the percentages depend on how long a fallen robot "
-        "is simulated (here to the time limit, the seed's rollouts ended differently); the "
-        "seat (bench, thigh boxes, settling), the contact model and the controller are our "
-        "own re-implementation, not the seed's Gazebo set-up."
+        "Why numbers may differ in general: a fall makes the original's cost large and that "
+        "cost is every percentage's denominator, so the percentages depend on how a fallen "
+        "robot is simulated; the seat (bench, thigh boxes, settling), the contact model and "
+        "the controller are our own re-implementation, not the seed's Gazebo set-up."
     )
     return "\n\n".join(text)
 
@@ -267,7 +305,11 @@ def write_standing_report(url: str, study_ids: list[int], out: Path, command: st
                   f"sit-to-stand, {SOLVER_LABEL.get(solver, solver)}")  # fmt: skip
             parts += [f"## Snapshots, {SOLVER_LABEL.get(solver, solver)} (seed Fig. 10)",
                       f"![snapshots]({name})"]
-    parts += ["## Comparison with the seed", comparison(grouped, items)]
+    parts += ["## Comparison with the seed", comparison(url, grouped, items)]
+    export = export_studies(url, study_ids)
+    (out / "studies.json").write_text(json.dumps(export, indent=1, default=str) + "\n")
+    parts.append("The studies' and rollouts' rows (no replay data) are in "
+                 "[studies.json](studies.json).")
     path = out / "README.md"
     path.write_text("\n\n".join(parts) + "\n")
     return path

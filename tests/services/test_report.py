@@ -7,6 +7,7 @@ sit-to-stand without and with support, a few evaluations each.
 
 from __future__ import annotations
 
+import json
 import re
 
 import imageio.v3 as iio
@@ -129,6 +130,9 @@ def test_standing_report_holds_the_stored_numbers(run, tmp_path, small_snapshots
     line = _row(text, "BO", "original w/ support", "0")
     assert f"| {num(100 * original_support.j_c / original.j_c, 1)} |" in line
     assert re.search(r"\| BO: the original falls \| (yes|\*\*no\*\*) \|", text)
+    exported = json.loads((out / "studies.json").read_text())
+    assert [s["id"] for s in exported] == standing
+    assert exported[0]["rollouts"][0]["j_c"] == pytest.approx(original.j_c)
 
 
 def test_report_errors_are_one_line(run, tmp_path, capsys):
