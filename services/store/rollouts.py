@@ -134,7 +134,6 @@ def record(
     if result.replay is not None:
         session.add(Replay(rollout_id=rollout.id, encoding=ENCODING, data=result.replay))
     session.flush()
-    session.refresh(rollout)
     return True
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 
 from sqlalchemy import select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, load_only
 
 from core.scenarios import classify
 from core.study import FAILED, TCOStudy
@@ -23,6 +23,12 @@ from services.worker.study_state import StudyCache
 log = logging.getLogger(__name__)
 
 studies = StudyCache()
+
+HISTORY_COLUMNS = (
+    Rollout.id, Rollout.study_id, Rollout.index, Rollout.theta, Rollout.state, Rollout.j_c,
+    Rollout.error, Rollout.attained,
+)  # fmt: skip
+"""What advancing needs of each rollout: Algorithm 1's history and the attained flags."""
 
 
 def scenario_box(study: Study) -> dict:
@@ -72,11 +78,20 @@ def advance(
     """
     if study.state not in STUDY_ACTIVE:
         return []
-    rollouts = list(
-        session.scalars(select(Rollout).where(Rollout.study_id == study.id).order_by(Rollout.index))
+    pending = select(Rollout.id).where(
+        Rollout.study_id == study.id, Rollout.state.in_(ROLLOUT_PENDING)
     )
-    if any(r.state in ROLLOUT_PENDING for r in rollouts):
-        return []
+    if session.scalar(pending.limit(1)) is not None:
+        return []  # the batch is still running: the last result will advance it
+    rollouts = list(
+        session.scalars(
+            select(Rollout)
+            .where(Rollout.study_id == study.id)
+            .order_by(Rollout.index)
+            .options(load_only(*HISTORY_COLUMNS))
+            .execution_options(populate_existing=True)
+        )
+    )
     if study.theta0 is None:
         if box is None:
             raise ValueError(f"study {study.id} has not started: pass its scenario box")

@@ -21,7 +21,7 @@ def broker_options(settings: Settings) -> dict:
             "data_folder_out": str(folder / "queue"),
             "control_folder": str(folder / "control"),
             # The filesystem transport polls: keep the wait short against rollouts of ~1 s.
-            "polling_interval": 0.05,
+            "polling_interval": 0.02,
         }
     # Redis: an unacknowledged message of a dead worker comes back after this long; the
     # reaper usually re-queues the rollout sooner, and duplicates are harmless.
