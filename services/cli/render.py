@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-CASES = ("reachable", "possibly_reachable", "unreachable")
-COMPONENTS = ("total", "tracking", "goal", "energy")
+from services.store.sweeps import CASES, COMPONENTS
 
 
 def bar(done: int, total: int, width: int = 30) -> str:
