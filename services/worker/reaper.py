@@ -72,6 +72,9 @@ def _verdict(rollout: Rollout, study: Study, max_attempts: int) -> tuple[str, st
 def reap_leases(settings: Settings, dispatcher: Dispatcher, report: Reaped) -> None:
     url = settings.db_url
     cutoff = stale_cutoff(settings.lease_timeout_s)
+    with session_scope(url) as session:  # the usual case, found without the write lock
+        if not stale_running(session, cutoff):
+            return
     failed_studies: set[int] = set()
     with session_scope(url, write=True) as session:
         for rollout in stale_running(session, cutoff):
@@ -95,10 +98,12 @@ def reap_leases(settings: Settings, dispatcher: Dispatcher, report: Reaped) -> N
 def resend_lost(settings: Settings, dispatcher: Dispatcher, report: Reaped) -> None:
     if dispatcher.queue_size() > 0:
         return
-    with session_scope(settings.db_url, write=True) as session:
+    with session_scope(settings.db_url) as session:
         report.resent = lost_queued(session, settings.requeue_after_s)
-        mark_enqueued(session, report.resent)
         report.restarted = _stalled_studies(session, settings.requeue_after_s)
+    if report.resent:
+        with session_scope(settings.db_url, write=True) as session:
+            mark_enqueued(session, report.resent)
     dispatcher.rollouts(report.resent)
     dispatcher.studies(report.restarted)
 
