@@ -93,6 +93,17 @@ def load_studies(url: str, study_ids: list[int]) -> list[StudyData]:
     return out
 
 
+def energy_shares(url: str, sweep_id: int) -> list[float]:
+    """Share of the time-averaged energy term in j_c of each study's original rollout."""
+    with session_scope(url) as session:
+        rows = session.execute(
+            select(Rollout.energy, Rollout.t_end, Rollout.j_c)
+            .join(Study, Study.id == Rollout.study_id)
+            .where(Study.sweep_id == sweep_id, Rollout.index == 0, Rollout.j_c.is_not(None))
+        ).all()
+    return [e / t / j for e, t, j in rows if e is not None and t and j]
+
+
 ROLLOUT_COLUMNS = ("index", "generation", "theta", "state", "attempts", "j_c", "rel_total",
                    "rel_tracking", "rel_goal", "rel_energy", "tracking", "goal", "energy",
                    "t_end", "stood", "fell", "attained", "wall_s", "error", "summary")

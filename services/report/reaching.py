@@ -3,10 +3,11 @@ snapshots of one target's original and optimized reach (Fig. 5), and the seed be
 
 from __future__ import annotations
 
+import statistics
 from pathlib import Path
 
 from services.report import seed
-from services.report.data import SweepData, load_sweep, study_rollout_pair
+from services.report.data import SweepData, energy_shares, load_sweep, study_rollout_pair
 from services.report.markdown import duration, generated_line, mean_std, num, table
 from services.report.plots import (
     CASE_LABEL,
@@ -122,12 +123,34 @@ def snapshot_study(data: SweepData) -> dict | None:
     return min(preferred, key=lambda r: r["rel_total"], default=None)
 
 
-def comparison(data: SweepData, items) -> str:
+def cost_facts(data: SweepData, shares: list[float]) -> list[str]:
+    """What the stored costs say about the optimum: the energy term's weight in j_c and
+    where the best CoM goals sit in their box."""
+    facts = []
+    if shares:
+        facts.append(
+            f"The energy term is most of j_c here: a median {100 * statistics.median(shares):.0f} "
+            f"% of the original rollout's j_c over {len(shares)} studies (range "
+            f"{100 * min(shares):.0f}-{100 * max(shares):.0f} %), so the optimizer mostly "
+            "lowers the torques, and the reachable targets, whose original already attains "
+            "them, still improve a lot.")  # fmt: skip
+    _, upper = data.box
+    best = [r["best_theta"] for r in data.rows if r["best_theta"] and r["best_index"]]
+    if upper is not None and best:
+        top = sum(t[2] >= upper[2] - 0.005 for t in best)
+        facts.append(
+            f"{top} of {len(best)} improved CoM goals lie within 5 mm of the box's top "
+            f"(z = {upper[2]:.2f} m, the straightest legs the bounds allow).")
+    return facts
+
+
+def comparison(data: SweepData, items, shares: list[float]) -> str:
     held = [s for s, h, _ in items if h]
     missed = [f"{s} ({n})" for s, h, n in items if h is False]
     text = [f"Where we agree with the seed: {'; '.join(held) or 'nowhere yet'}."]
     if missed:
         text.append(f"Where we differ: {'; '.join(missed)}.")
+    text += cost_facts(data, shares)
     text.append(
         "Why numbers may differ: the seed ran OCRA's controller in Gazebo/ODE; we run a "
         "re-implemented weighted QP (ProxSuite) on MuJoCo with our own contact model, box "
@@ -184,7 +207,8 @@ def write_reaching_report(url: str, sweep_id: int, out: Path, command: str,
             f"{num(best.rel_total, 3)}.",
             "![snapshots](reaching_snapshots.png)",
         ]  # fmt: skip
-    parts += ["## Comparison with the seed", comparison(data, items)]
+    shares = energy_shares(url, sweep_id)
+    parts += ["## Comparison with the seed", comparison(data, items, shares)]
     path = out / "README.md"
     path.write_text("\n\n".join(parts) + "\n")
     return path
