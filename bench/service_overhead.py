@@ -6,12 +6,17 @@ broker, one warm worker, database). For each, elapsed minus summed simulation ti
 the run spent elsewhere (trajectory planning, solver asks, ...); the service's overhead is the
 difference of the two, per rollout, against the mean simulation time of a rollout.
 
+Both runs see the same CPU noise only approximately (the difference is small against it), so
+each pair is repeated and the median is reported.
+
 Run: .venv/bin/python bench/service_overhead.py [--deployment embedded|scaleout] [--budget N]
+     [--repeat 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 from service_common import deployment, study_timing, wait_done
@@ -50,7 +55,8 @@ def service(api, url: str, solver_name: str, budget: int) -> dict:
     return study_timing(url, [study["id"]])
 
 
-def report(solver_name: str, direct: dict, served: dict) -> None:
+def overhead(solver_name: str, direct: dict, served: dict) -> float:
+    """Print one pair; return the service's overhead as a share of a rollout's time."""
     n = served["rollouts"]
     assert n == direct["rollouts"], (n, direct["rollouts"])
     other_direct = direct["elapsed_s"] - direct["wall_s"]
@@ -61,20 +67,27 @@ def report(solver_name: str, direct: dict, served: dict) -> None:
           f"(sim {direct['wall_s']:6.1f}) | service {served['elapsed_s']:6.1f} s "
           f"(sim {served['wall_s']:6.1f}) | overhead {1000 * per_rollout:6.1f} ms/rollout "
           f"= {100 * per_rollout / mean_wall:5.1f} % of a rollout ({1000 * mean_wall:.0f} ms)")
+    return per_rollout / mean_wall
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--deployment", choices=["embedded", "scaleout"], default="embedded")
     parser.add_argument("--budget", type=int, default=22)
+    parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     print(f"deployment: {args.deployment}, 1 worker, target {TARGET}, budget {args.budget}")
     with deployment(args.deployment, workers=1) as (settings, api):
         warm = {"scenario": "reaching", "solver": "bo", "target": [0.3, -0.2, 0.6], "budget": 2}
         wait_done(api, f"/studies/{api.post('/studies', warm)['id']}")  # worker imports, caches
-        for solver_name in ("cmaes", "bo"):
-            served = service(api, settings.db_url, solver_name, args.budget)
-            report(solver_name, serial(solver_name, args.budget), served)
+        shares: dict[str, list[float]] = {"cmaes": [], "bo": []}
+        for _ in range(args.repeat):
+            for solver_name, found in shares.items():
+                served = service(api, settings.db_url, solver_name, args.budget)
+                found.append(overhead(solver_name, serial(solver_name, args.budget), served))
+        for solver_name, found in shares.items():
+            print(f"{solver_name}: median overhead {100 * statistics.median(found):.1f} % of a "
+                  f"rollout over {len(found)} pairs")
 
 
 if __name__ == "__main__":
