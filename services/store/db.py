@@ -47,6 +47,12 @@ def _sqlite_engine(url: str) -> Engine:
     return engine
 
 
+POOL_SIZE, POOL_OVERFLOW = 10, 40
+"""At least as many connections as FastAPI's 40 worker threads: with fewer, requests holding
+threads wait for connections that only the threads' session clean-up would return, and the
+API deadlocks under load (50 concurrent clients did; fastapi/fastapi#3205)."""
+
+
 def get_engine(url: str) -> Engine:
     """One engine per URL and process (a forked worker child must not reuse its parent's)."""
     key = (url, os.getpid())
@@ -54,7 +60,8 @@ def get_engine(url: str) -> Engine:
         if is_sqlite(url):
             _engines[key] = _sqlite_engine(url)
         else:
-            _engines[key] = create_engine(url, pool_pre_ping=True, pool_size=5, max_overflow=5)
+            _engines[key] = create_engine(url, pool_pre_ping=True, pool_size=POOL_SIZE,
+                                          max_overflow=POOL_OVERFLOW)
     return _engines[key]
 
 
