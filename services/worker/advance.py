@@ -50,7 +50,7 @@ def fail(study: Study, reason: str) -> None:
     study.state, study.reason, study.finished_at = "failed", reason, utcnow()
 
 
-def _finish(session: Session, study: Study, tco: TCOStudy, rollouts: list[Rollout]) -> None:
+def _finish(study: Study, tco: TCOStudy, rollouts: list[Rollout]) -> None:
     study.state = "failed" if tco.state == FAILED else "done"
     study.reason = tco.reason
     study.finished_at = utcnow()
@@ -109,7 +109,7 @@ def advance(
         last = rollouts[-1].error or "no error text"
         fail(study, f"failed: the last {streak} rollouts all failed (last error: {last})")
     elif tco.done:
-        _finish(session, study, tco, rollouts)
+        _finish(study, tco, rollouts)
     else:
         study.state = "running"
     study.best_index = tco.best_index
