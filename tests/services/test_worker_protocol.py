@@ -68,13 +68,18 @@ def queued(executor: Executor, study_id: int) -> list[int]:
             Rollout.study_id == study_id, Rollout.state == "queued").order_by(Rollout.index)))
 
 
+def claimed(executor: Executor, rollout_id: int):
+    """Claim a queued rollout as a worker receiving its message does."""
+    with session_scope(executor.url, write=True) as session:
+        return executor._claim(session, rollout_id)
+
+
 def drive(executor: Executor, study_id: int, fails=lambda index: False) -> None:
     """Run every queued rollout the way workers do, until the study stops asking."""
     executor.start(study_id)
     while ids := queued(executor, study_id):
         for rollout_id in ids:
-            with session_scope(executor.url, write=True) as session:
-                job = executor._claim(session, rollout_id)
+            job = claimed(executor, rollout_id)
             while job is not None:
                 job = executor._store(job, result(job.theta, fails(job.index)))
 
@@ -122,8 +127,7 @@ def test_a_result_written_twice_is_stored_once(executor):
     study_id = new_study(executor, budget=8)
     executor.start(study_id)
     [first] = queued(executor, study_id)
-    with session_scope(executor.url, write=True) as session:
-        job = executor._claim(session, first)
+    job = claimed(executor, first)
     mine = executor._store(job, result(job.theta))
     assert mine is not None  # this worker went on with the next generation's first rollout
     assert executor._store(job, result(job.theta)) is None  # the duplicate changes nothing
@@ -175,9 +179,9 @@ def test_cancel_stops_the_study(executor):
     study_id = new_study(executor, budget=15)
     executor.start(study_id)
     [first] = queued(executor, study_id)
+    job = claimed(executor, first)
     with session_scope(executor.url, write=True) as session:
-        job = executor._claim(session, first)
-        cancel_study(session, session.get(Study, study_id))
+        cancel_study(session, lock_study(session, study_id))
     assert executor._store(job, result(job.theta)) is None  # stored, but no advancement
     study, rollouts = rows(executor, study_id)
     assert study.state == "cancelled" and [r.state for r in rollouts] == ["done"]
@@ -188,13 +192,10 @@ def test_concurrent_results_advance_the_study_once(executor):
     drive_until = 8  # original and the first generation (7) are queued and claimed
     executor.start(study_id)
     [first] = queued(executor, study_id)
-    with session_scope(executor.url, write=True) as session:
-        job = executor._claim(session, first)
+    job = claimed(executor, first)
     nxt = executor._store(job, result(job.theta))
     jobs = [nxt]
-    for rollout_id in queued(executor, study_id):
-        with session_scope(executor.url, write=True) as session:
-            jobs.append(executor._claim(session, rollout_id))
+    jobs += [claimed(executor, rollout_id) for rollout_id in queued(executor, study_id)]
     assert len(jobs) == drive_until - 1
     barrier = threading.Barrier(len(jobs))
     mine = []
@@ -226,8 +227,7 @@ def test_reaper_requeues_then_fails_lost_rollouts(executor):
     [first] = queued(executor, study_id)
     before = dispatcher.queue_size()
     for attempt in range(1, settings.max_attempts + 1):
-        with session_scope(executor.url, write=True) as session:
-            assert executor._claim(session, first).index == 0
+        assert claimed(executor, first).index == 0
         assert reap(settings, dispatcher).requeued == []  # the lease is fresh
         _age(executor, Rollout.heartbeat_at, [first], 60)
         report = reap(settings, dispatcher)
@@ -281,8 +281,7 @@ def test_non_finite_numbers_are_stored_as_null(executor):
     study_id = new_study(executor, budget=8)
     executor.start(study_id)
     [first] = queued(executor, study_id)
-    with session_scope(executor.url, write=True) as session:
-        job = executor._claim(session, first)
+    job = claimed(executor, first)
     base = result(job.theta)
     odd = RolloutResult(failed=False, cost=base.cost, wall_s=0.0,
                         summary={"rtf": float("inf"), "com_final": [float("nan"), 0.0, 1.0]})
