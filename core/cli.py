@@ -53,6 +53,8 @@ def _scenario_args(parser) -> None:
     parser.add_argument("--support", action="store_true", help="5.23 N on each forearm")
     parser.add_argument("--duration", type=float, default=10.0, help="balance duration (s)")
     parser.add_argument("--control-rate", type=int, default=None, help="Hz, 100 to 1000")
+    parser.add_argument("--controller", default="weighted_qp",
+                        help="weighted_qp (default) or momentum (the seed's section 2)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -88,7 +90,7 @@ def make_from_args(args):
 
     if args.scenario not in SCENARIOS:
         raise ValueError(f"unknown scenario {args.scenario!r}; choose one of {sorted(SCENARIOS)}")
-    params = {"control_rate": args.control_rate}
+    params = {"control_rate": args.control_rate, "controller": args.controller}
     for name in SCENARIO_PARAMS[args.scenario]:
         value = getattr(args, name)
         if value is not None:

@@ -15,7 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.control.contacts import Contact
 from core.control.controller import WholeBodyController
+from core.control.momentum import MomentumController
 from core.control.tasks import Task
 from core.robot.model import RobotModel
 from core.rollout import Recorder, Rollout, costs_from_series
@@ -29,13 +31,15 @@ DEFAULT_CONTROL_RATE = 100
 FALL_COM_ERROR = 0.10
 """A CoM this far (m) from its reference has lost balance (falls are not subtle)."""
 MAX_QP_FAILURE_STREAK = 20
+CONTROLLERS = ("weighted_qp", "momentum")
+"""The weighted QP (`WholeBodyController`) or the seed's two-stage `MomentumController`."""
 
 
 @dataclass
 class Setup:
     robot: RobotModel
     sim: Simulator
-    controller: WholeBodyController
+    controller: WholeBodyController | MomentumController
     tasks: dict[str, Task]
     q0: np.ndarray
     allowed_contacts: frozenset[str]
@@ -46,10 +50,13 @@ class Scenario:
     name = "scenario"
     cost_tasks: tuple[str, ...] = ()
 
-    def __init__(self, control_rate: int = DEFAULT_CONTROL_RATE):
+    def __init__(self, control_rate: int = DEFAULT_CONTROL_RATE, controller: str = "weighted_qp"):
         if control_rate not in CONTROL_RATES:
             raise ValueError(f"control_rate must be one of {CONTROL_RATES} Hz, got {control_rate}")
+        if controller not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
         self.control_rate = control_rate
+        self.controller = controller
         self._setup: Setup | None = None
 
     # To be given by subclasses ----------------------------------------------------------------
@@ -59,6 +66,18 @@ class Scenario:
 
     def build(self) -> Setup:
         raise NotImplementedError
+
+    def make_controller(self, robot: RobotModel, tasks: list[Task], contacts: list[Contact]):
+        """The controller named by `controller`; the momentum one reads the measured support."""
+        if self.controller == "momentum":
+            return MomentumController(robot, tasks, contacts, support_wrench=self.measured_support)
+        return WholeBodyController(robot, tasks, contacts)
+
+    def measured_support(self) -> tuple[np.ndarray, np.ndarray]:
+        """f_support, measured as the seed assumes: the external forces the simulator applies,
+        in total and as a moment about the CoM."""
+        setup = self.setup
+        return setup.sim.applied_wrench(setup.controller.kin.com())
 
     def trajectories(self, theta: np.ndarray, setup: Setup) -> dict[str, Trajectory]:
         raise NotImplementedError
@@ -152,6 +171,7 @@ class Scenario:
         t_end = float(series["t"][-1]) if len(series["t"]) else 0.0
         summary = {
             "scenario": self.name,
+            "controller": self.controller,
             "theta": theta.tolist(),
             "fell": fell,
             "fall_time": fall_time,

@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from core.control.controller import WholeBodyController
 from core.control.tasks import CoMTask, FramePositionTask, PostureTask
 from core.robot.model import load_robot
 from core.scenarios.base import Scenario, Setup
@@ -45,8 +44,10 @@ class Reaching(Scenario):
     name = "reaching"
     cost_tasks = ("com", "r_hand")
 
-    def __init__(self, target, com_goal=None, control_rate=None, v_max=0.1, a_max=0.1):
-        super().__init__(**({} if control_rate is None else {"control_rate": control_rate}))
+    def __init__(self, target, com_goal=None, control_rate=None, v_max=0.1, a_max=0.1,
+                 controller="weighted_qp"):
+        super().__init__(controller=controller,
+                         **({} if control_rate is None else {"control_rate": control_rate}))
         self.target = _vector3(target, "target")
         self.v_max, self.a_max = v_max, a_max
         posture = self.posture()
@@ -85,7 +86,7 @@ class Reaching(Scenario):
             "torso": FramePositionTask(robot, robot.frame("chest"), *_gains("torso"),
                                        axes=(0, 1), name="torso"),
         }
-        ctrl = WholeBodyController(robot, list(tasks.values()), foot_contacts(robot))
+        ctrl = self.make_controller(robot, list(tasks.values()), foot_contacts(robot))
         ctrl.kin.update(self._q0, np.zeros(robot.nv))
         for task in tasks.values():
             task.set_reference(task.position(ctrl.kin))
@@ -145,10 +146,10 @@ class Balance(Reaching):
 
     name = "balance"
 
-    def __init__(self, duration: float = 10.0, control_rate=None):
+    def __init__(self, duration: float = 10.0, control_rate=None, controller="weighted_qp"):
         if not (np.isfinite(duration) and 0 < duration <= 600):
             raise ValueError(f"duration must be in (0, 600] s, got {duration}")
-        super().__init__(target=(0.0, 0.0, 0.0), control_rate=control_rate)
+        super().__init__(target=(0.0, 0.0, 0.0), control_rate=control_rate, controller=controller)
         self.duration = float(duration)
         robot = load_robot(locked_wrists(self.posture()))
         self.theta0 = pin.centerOfMass(robot.model, robot.model.createData(), self._q0).copy()

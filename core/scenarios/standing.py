@@ -21,7 +21,6 @@ import pinocchio as pin
 from scipy.optimize import least_squares
 
 from core.control.contacts import Contact
-from core.control.controller import WholeBodyController
 from core.control.tasks import CoMTask, FrameOrientationTask, FramePositionTask, PostureTask
 from core.robot.model import RobotModel, load_robot
 from core.scenarios.base import Scenario, Setup
@@ -134,8 +133,9 @@ class Standing(Scenario):
     cost_tasks = ("com",)
 
     def __init__(self, support: bool = False, com_middle=None, control_rate=None,
-                 v_max=0.1, a_max=0.1):
-        super().__init__(**({} if control_rate is None else {"control_rate": control_rate}))
+                 v_max=0.1, a_max=0.1, controller="weighted_qp"):
+        super().__init__(controller=controller,
+                         **({} if control_rate is None else {"control_rate": control_rate}))
         self.support = bool(support)
         self.v_max, self.a_max = v_max, a_max
         robot = _robot()
@@ -167,7 +167,7 @@ class Standing(Scenario):
                           surface=False, held_axes=(0, 2))
                   for s, p in zip("lr", self._thigh_points, strict=True)]
         self._thighs = thighs
-        ctrl = WholeBodyController(robot, list(tasks.values()), foot_contacts(robot) + thighs)
+        ctrl = self.make_controller(robot, list(tasks.values()), foot_contacts(robot) + thighs)
         ctrl.kin.update(self._q0, np.zeros(robot.nv))
         self._start = {name: task.position(ctrl.kin) for name, task in tasks.items()}
         sim = Simulator(robot, bench=Bench(self.bench_x, self.bench_top),

@@ -46,6 +46,13 @@ class Simulator:
         """Constant world-frame force at the body's centre of mass (an external support)."""
         self.data.xfrc_applied[self.model.body(body).id, :3] = force
 
+    def applied_wrench(self, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Total external force applied to the bodies, and its moment about `point` (world)."""
+        applied = self.data.xfrc_applied
+        force = applied[:, :3]
+        moment = applied[:, 3:] + np.cross(self.data.xipos - point, force)
+        return force.sum(axis=0), moment.sum(axis=0)
+
     def contact_bodies(self) -> set[str]:
         """Names of robot bodies touching the environment now."""
         geoms = self.data.contact.geom[: self.data.ncon].ravel()

@@ -1,0 +1,262 @@
+"""Two-stage momentum-based controller of the seed's section 2, using a measured support.
+
+Stage 1, contact forces (eq. 1-2 with Hdot* of eq. 6, `core.control.centroidal`):
+
+    min_f  |A f + m g + f_support - Hdot*|_W^2 / 2 + |f|_R^2 / 2     s.t.  D f <= 0
+
+A maps the contacts' point forces to their wrench at the CoM (world axes), f_support is the
+measured support wrench (force, moment about the CoM), D holds the linearised friction cones
+and R keeps internal forces small: it penalises tangential components `tangential` times more
+than normal ones (an even |f|^2 spreads the seated load over the 8 sole corners and balances
+the moment with a horizontal squeeze between floor and bench, at the bench's friction limit).
+
+Stage 2, joint torques realising f* (eq. 3) over x = (qdd, f), tau = M_j qdd + h_j - J_j^T f:
+
+    min  w_com |f* - f|^2 / 2 + w_posture |tau - tau_posture*|^2 / 2
+         + sum_i w_i |J_i qdd + Jdot_i v - a_i|^2 / 2 + eps_q |qdd|^2 / 2
+    s.t. M_b qdd + h_b = J_b^T f + f_support,b        floating-base dynamics (eq. 3b)
+         J_c qdd + Jdot_c v = -k J_c v               contacts held (eq. 3c)
+         |tau| <= tau_max,  D f <= 0,  qdd_min <= qdd_j <= qdd_max            (eq. 3d)
+
+The posture impedance tau_posture* = M_j (qdd_b, qdd*) + h_j - J_j^T f with
+qdd* = k_p (q* - q) - k_d qd is the seed's k_p (q* - q) - k_d qd with stiffness and damping
+scaled by the joint inertia M_jj and the rigid-body dynamics compensated (the iCub momentum
+controllers' postural task), so tau - tau_posture* = M_jj (qdd_j - qdd*). The bare impedance
+let the torso and elbows fold under gravity within a second of sitting.
+
+The CoM task gives x_d and the gains (k_p, k_d) of H*, the posture task q* and its gains. The
+task set's other tasks (hands, torso) are the sum over i, soft tasks of the weighted QP's kind
+(the seed's "without loss of generality"): with w_com >> w_i they act in the motions that leave
+f* unchanged. The support is measured as a wrench at the CoM: its torques on the joints, when
+it acts on a limb, are not modelled.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+import proxsuite
+
+from core.control.centroidal import CentroidalServo
+from core.control.contacts import Contact
+from core.control.controller import INF, LIMIT_HORIZON, REG_QDD, SOLVED, Command, InitialGuess
+from core.control.kinematics import Kinematics
+from core.control.tasks import CoMTask, PostureTask, Task
+from core.robot.model import RobotModel
+
+SupportWrench = Callable[[], tuple[np.ndarray, np.ndarray]]
+"""Measured support: (total force, total moment about the CoM), world axes."""
+
+
+class MomentumController:
+    """Momentum QP then torque QP, with the interface of `WholeBodyController`."""
+
+    def __init__(self, robot: RobotModel, tasks: list[Task], contacts: list[Contact],
+                 kd_angular: float = 10.0, w_angular: float = 1.0, w_com: float = 1.0,
+                 w_posture: float = 0.1, eps_force: float = 1e-5, tangential: float = 100.0,
+                 exploit_support: bool = True, support_wrench: SupportWrench | None = None,
+                 eps_abs: float = 1e-5, max_iter: int = 200):
+        self.robot, self.tasks, self.contacts = robot, tasks, contacts
+        self.kin = Kinematics(robot)
+        self.com_task = _one(tasks, CoMTask)
+        self.posture_task = _one(tasks, PostureTask)
+        self._others = [t for t in tasks if t not in (self.com_task, self.posture_task)]
+        self.servo = CentroidalServo(robot.mass, self.com_task.kp, self.com_task.kd, kd_angular,
+                                     exploit_support)
+        self.support_wrench = support_wrench
+        self.w_com, self.w_posture = float(w_com), float(w_posture)
+        self._w_wrench = np.r_[np.ones(3), np.full(3, w_angular)][:, None]
+        self._point_reg = eps_force * np.array([tangential, tangential, 1.0])
+        self._solver_settings = (eps_abs, max_iter)
+        self._gravity = robot.mass * np.r_[robot.model.gravity.linear, np.zeros(3)]
+        self._layout: tuple[bool, ...] | None = None
+        self.last_tau = np.zeros(robot.nj)
+        self.f_star = np.zeros(0)
+        self.failures = 0
+
+    def reset(self) -> None:
+        """Forget the previous rollout: counters, held torque and the solvers' warm starts."""
+        self.failures = 0
+        self.last_tau = np.zeros(self.robot.nj)
+        self._layout = None
+
+    def _allocate(self) -> None:
+        """The two QPs for the current active contact set, and the views a tick fills."""
+        nv, nj = self.robot.nv, self.robot.nj
+        active = self._active = [c for c in self.contacts if c.active]
+        nf = self._nf = sum(c.n_force for c in active)
+        n_hold = sum(c.n_hold for c in active)
+        D = _block_diagonal([c.friction_rows for c in active], nf)
+        n = nv + nf
+        # Stage 1: (H, g, -, -, D, -inf, 0).
+        self._H1, self._g1 = np.zeros((nf, nf)), np.zeros(nf)
+        self._reg1 = np.tile(self._point_reg, nf // 3)
+        self._qp1_args = (self._H1, self._g1, None, None, D, np.full(len(D), -INF),
+                          np.zeros(len(D)))
+        # Stage 2: force and qdd regularisation fixed on H's diagonal, posture block per tick.
+        self._H2, self._g2 = np.zeros((n, n)), np.zeros(n)
+        self._H2[np.diag_indices(nv)] = REG_QDD
+        self._H2[np.arange(nv, n), np.arange(nv, n)] = self.w_com
+        self._A2, self._b2 = np.zeros((6 + n_hold, n)), np.zeros(6 + n_hold)
+        self._C2 = np.zeros((nj + len(D), n))
+        self._C2[nj:, nv:] = D
+        self._l2, self._u2 = np.full(nj + len(D), -INF), np.zeros(nj + len(D))
+        self._box_lo, self._box_hi = np.full(n, -INF), np.full(n, INF)
+        self._hold_drift = np.zeros(n_hold)
+        self._hold_gain = np.concatenate([np.full(c.n_hold, c.hold_gain) for c in active])
+        self._fills, row, col = [], 6, nv
+        for c in active:
+            cols = slice(col, col + c.n_force)
+            self._fills.append((c.fill, self._A2[row:row + c.n_hold, :nv],
+                                self._hold_drift[row - 6:row - 6 + c.n_hold],
+                                self._A2[:6, cols], self._C2[:nj, cols]))
+            row, col = row + c.n_hold, col + c.n_force
+        self._base_forces = self._A2[:6, nv:]  # -J_b^T per point force
+        self._torque_map = self._C2[:nj]  # tau = T x + h_j
+        self._qp2_args = (self._H2, self._g2, self._A2, self._b2, self._C2, self._l2, self._u2,
+                          self._box_lo, self._box_hi)
+        settings = self._solver_settings
+        self._qp1 = _DenseQP(nf, 0, len(D), False, *settings)
+        self._qp2 = _DenseQP(n, len(self._b2), len(self._l2), True, *settings)
+        self._layout = tuple(c.active for c in self.contacts)
+
+    # Tick ------------------------------------------------------------------------------------
+    def compute(self, q: np.ndarray, v: np.ndarray) -> Command:
+        """Torques for state (q, v); on a failed solve, the previous torques (and ok=False)."""
+        if self._layout != tuple(c.active for c in self.contacts):
+            self._allocate()
+        kin = self.kin
+        kin.update(q, v)
+        for fill, *views in self._fills:
+            fill(kin, *views)
+        base = kin.data.oMi[1]
+        com_from_base = pin.SE3(base.rotation, base.translation - kin.com())
+        support = self._support()
+        f_star = self._stage_forces(com_from_base.toDualActionMatrix(), support)
+        x = None if f_star is None else self._stage_torques(
+            f_star, com_from_base.inverse().toDualActionMatrix() @ support)
+        if x is None:
+            self.failures += 1
+            return Command(self.last_tau.copy(), False, np.zeros(self.robot.nv),
+                           np.zeros(self._nf))
+        tau = self._torque_map @ x + kin.h[6:]
+        np.clip(tau, -self.robot.effort_limit, self.robot.effort_limit, out=tau)
+        self.last_tau = tau
+        nv = self.robot.nv
+        return Command(tau.copy(), True, x[:nv], x[nv:])
+
+    def _support(self) -> np.ndarray:
+        if self.support_wrench is None:
+            return np.zeros(6)
+        force, moment = self.support_wrench()
+        return np.r_[force, moment]
+
+    def _stage_forces(self, com_from_base: np.ndarray, support: np.ndarray):
+        """Stage 1: f* whose CoM wrench, with gravity and the support, gives Hdot* (eq. 2, 6)."""
+        kin = self.kin
+        wrench_map = -com_from_base @ self._base_forces  # A: J_b^T f moved to the CoM
+        rate = self.servo.rate(kin.data.hg.vector, kin.com(), self.com_task.reference, support)
+        WA = self._w_wrench * wrench_map
+        np.matmul(wrench_map.T, WA, out=self._H1)
+        self._H1[np.diag_indices(self._nf)] += self._reg1
+        np.dot(self._gravity + support - rate, WA, out=self._g1)
+        f_star = self._qp1.solve(*self._qp1_args)
+        if f_star is not None:
+            self.f_star = f_star
+        return f_star
+
+    def _stage_torques(self, f_star: np.ndarray, support_base: np.ndarray):
+        """Stage 2 (eq. 3): (qdd, f) realising f* with the posture impedance as second task."""
+        kin, robot, nv = self.kin, self.robot, self.robot.nv
+        M, h = kin.M, kin.h
+        posture = self.posture_task
+        qj, vj = kin.q[7:], kin.v[6:]
+        qdd_posture = posture.kp * (posture.ref_pos - qj) - posture.kd * vj
+        M_jj = M[6:, 6:]
+        posture_block = self.w_posture * M_jj.T @ M_jj  # |tau - tau_posture*|^2 on qdd_j
+        H_qq, g_q = self._H2[:nv, :nv], self._g2[:nv]
+        H_qq[:] = 0.0
+        H_qq[6:, 6:] = posture_block
+        H_qq[np.diag_indices(nv)] += REG_QDD
+        g_q[:6] = 0.0
+        g_q[6:] = -posture_block @ qdd_posture
+        self._g2[nv:] = -self.w_com * f_star
+        for task in self._others:
+            J, residual = task.rows(kin)
+            WJ = task.weight * J
+            H_qq += J.T @ WJ
+            g_q -= residual @ WJ
+        A, b = self._A2, self._b2
+        A[:6, :nv] = M[:6]
+        b[:6] = support_base - h[:6]
+        held = A[6:, :nv]
+        b[6:] = -(self._hold_drift + self._hold_gain * (held @ kin.v))
+        self._C2[:robot.nj, :nv] = M[6:]
+        h_j, tau_max = h[6:], robot.effort_limit
+        self._l2[:robot.nj] = -tau_max - h_j
+        self._u2[:robot.nj] = tau_max - h_j
+        self._box_lo[6:nv], self._box_hi[6:nv] = joint_acceleration_bounds(robot, qj, vj)
+        return self._qp2.solve(*self._qp2_args)
+
+    def contact_forces(self, forces: np.ndarray) -> dict[str, np.ndarray]:
+        """Split a solution's force vector into world-frame point forces per active contact."""
+        out, col = {}, 0
+        for c in self._active:
+            out[c.name] = c.world_forces(self.kin, forces[col:col + c.n_force])
+            col += c.n_force
+        return out
+
+
+def joint_acceleration_bounds(robot: RobotModel, qj: np.ndarray, vj: np.ndarray,
+                              horizon: float = LIMIT_HORIZON) -> tuple[np.ndarray, np.ndarray]:
+    """qdd bounds keeping q and qd in their limits over T = horizon (as the weighted QP's):
+    position 2 (q_lim - q - qd T) / T^2, velocity (+-qd_max - qd) / T; never crossed."""
+    T = horizon
+    lo = np.maximum(2 * (robot.lower - qj - vj * T) / T**2, (-robot.velocity_limit - vj) / T)
+    hi = np.minimum(2 * (robot.upper - qj - vj * T) / T**2, (robot.velocity_limit - vj) / T)
+    return np.minimum(lo, hi), np.maximum(lo, hi)
+
+
+class _DenseQP:
+    """A ProxSuite dense QP of fixed size, warm-started from its previous solution."""
+
+    def __init__(self, n: int, n_eq: int, n_in: int, box: bool, eps_abs: float, max_iter: int):
+        self.qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in, box)
+        self.qp.settings.eps_abs = eps_abs
+        self.qp.settings.max_iter = max_iter
+        self.qp.settings.verbose = False
+        self._initialised = False
+
+    def solve(self, *args) -> np.ndarray | None:
+        """The solution, or None when ProxSuite did not solve (then cold-started next time)."""
+        qp = self.qp
+        if self._initialised:
+            qp.update(*args)
+        else:
+            qp.settings.initial_guess = InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+            qp.init(*args)
+        qp.solve()
+        # Warm start only once there is a result: ProxSuite 0.8 crashes warm-starting from none.
+        qp.settings.initial_guess = InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        x = qp.results.x
+        self._initialised = qp.results.info.status == SOLVED and math.isfinite(x.sum())
+        return x.copy() if self._initialised else None
+
+
+def _one(tasks: list[Task], kind: type[Task]) -> Task:
+    found = [t for t in tasks if isinstance(t, kind)]
+    if len(found) != 1:
+        raise ValueError(f"the momentum controller needs one {kind.__name__}, got {len(found)}")
+    return found[0]
+
+
+def _block_diagonal(blocks: list[np.ndarray], n_cols: int) -> np.ndarray:
+    out = np.zeros((sum(len(b) for b in blocks), n_cols))
+    row = col = 0
+    for b in blocks:
+        out[row:row + b.shape[0], col:col + b.shape[1]] = b
+        row, col = row + b.shape[0], col + b.shape[1]
+    return out
