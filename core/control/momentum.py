@@ -201,6 +201,12 @@ class MomentumController:
         self._box_lo[6:nv], self._box_hi[6:nv] = joint_acceleration_bounds(robot, qj, vj)
         return self._qp2.solve(*self._qp2_args)
 
+    def force_map(self) -> np.ndarray:
+        """F (nv x nf): generalised force per unit point force of the active contacts, as
+        built this tick (stage 2 holds -F in its dynamics and torque rows)."""
+        nv = self.robot.nv
+        return -np.vstack([self._base_forces, self._torque_map[:, nv:]])
+
     def contact_forces(self, forces: np.ndarray) -> dict[str, np.ndarray]:
         """Split a solution's force vector into world-frame point forces per active contact."""
         out, col = {}, 0

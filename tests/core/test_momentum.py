@@ -1,0 +1,239 @@
+"""Momentum controller of the seed's section 2 with real physics: the support decomposition
+(eq. 5a-5c), its helping term (eq. 6-7) on a sit-to-stand with a helper lifting the pelvis,
+the sit-to-stand with and without the 5.23 N forearm support, and TCO on top of it."""
+
+import argparse
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from core import cli
+from core.control.centroidal import CentroidalServo, decompose, helping_part
+from core.control.momentum import MomentumController
+from core.scenarios import make_scenario
+from core.scenarios.reaching import Balance
+from core.scenarios.standing import RELEASE_TIME, SUPPORT_FORCE, Standing
+
+MIDDLE = (0.05, -0.11, 0.36)
+LIFT = 40.0
+"""A helper lifting the pelvis (N). On the pelvis, the force's generalised force is on the
+floating base alone, so the wrench at the CoM that the controller measures is all that acts."""
+
+
+# Decomposition (eq. 5a-5c) and Hdot* (eq. 6) on known vectors --------------------------------
+def test_decomposition_on_known_vectors():
+    error = np.array([3.0, 4.0, 0.0, 0.0, 0.0, 0.0])  # |H~| = 5
+    f_support = np.array([1.0, 2.0, 3.0, 0.0, 0.0, 1.0])
+    alpha, parallel = decompose(f_support, error)
+    assert alpha == pytest.approx((3 + 8) / 5)  # eq. 5c
+    assert parallel == pytest.approx([0.6, 0.8, 0, 0, 0, 0])  # eq. 5b
+    perpendicular = f_support - alpha * parallel  # beta H~perp of eq. 5a
+    assert perpendicular @ error == pytest.approx(0.0, abs=1e-12)
+    assert np.all(helping_part(f_support, error) == 0.0)  # alpha > 0: nothing kept
+
+    against_error = -f_support[:3].sum() * np.ones(6)  # f_support . H~ < 0: along the motion
+    alpha, parallel = decompose(f_support, against_error)
+    assert alpha < 0
+    assert helping_part(f_support, against_error) == pytest.approx(alpha * parallel)
+
+    assert decompose(f_support, np.zeros(6))[0] == 0.0
+    assert np.all(helping_part(f_support, np.zeros(6)) == 0.0)
+
+
+def test_servo_rate_is_eq_6_and_v_is_eq_4():
+    m, kp, kd, kd_w = 30.0, 60.0, 15.0, 10.0
+    servo = CentroidalServo(m, kp, kd, kd_w)
+    reference = np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.1], [0.0, 0.0, 0.2]])
+    com, momentum = np.array([0.0, 0.0, 0.45]), np.array([0.0, 0.0, 1.5, 0.1, 0.0, 0.0])
+    error = momentum - np.r_[m * reference[1], 0, 0, 0]  # lagging: H~_z = 1.5 - 3 < 0
+    integral = np.r_[m * (com - reference[0]), 0, 0, 0]
+    nominal = (np.r_[m * reference[2], 0, 0, 0] - np.r_[kd, kd, kd, kd_w, kd_w, kd_w] * error
+               - kp * integral)
+    up = np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])
+    assert servo.rate(momentum, com, reference, np.zeros(6)) == pytest.approx(nominal)
+    rate = servo.rate(momentum, com, reference, up)  # along the motion: alpha <= 0, kept
+    assert servo.alpha < 0
+    assert rate == pytest.approx(nominal + servo.alpha * error / np.linalg.norm(error))
+    assert servo.lyapunov == pytest.approx(0.5 * error @ error + 0.5 * kp * integral @ integral)
+    assert servo.rate(momentum, com, reference, -up) == pytest.approx(nominal)  # alpha > 0
+    servo.exploit_support = False
+    assert servo.rate(momentum, com, reference, up) == pytest.approx(nominal)
+
+
+# One tick on the real model ---------------------------------------------------------------------
+def test_force_map_and_torque_solution_on_the_real_model():
+    """Stage 1's map is eq. 1 (the point forces' wrench at the CoM); stage 2 satisfies the
+    dynamics, holds the feet, stays in the cones and realises f* while balancing."""
+    scenario = Balance(1.0, controller="momentum", control_rate=1000)
+    setup = scenario.setup
+    sim, ctrl, robot = setup.sim, setup.controller, setup.robot
+    sim.reset(setup.q0)
+    scenario.reset_controller(setup)
+    for _ in range(200):
+        command = ctrl.compute(*sim.state())
+        sim.step(command.tau)
+    q, v = sim.state()
+    command = ctrl.compute(q, v)
+    assert command.ok
+    kin = ctrl.kin
+    world = ctrl.contact_forces(ctrl.f_star)
+    wrench = np.zeros(6)
+    for contact in ctrl.contacts:
+        placement = kin.placement(contact.frame_id)
+        for point, force in zip(contact.points, world[contact.name], strict=True):
+            wrench += np.r_[force, np.cross(placement.act(point) - kin.com(), force)]
+    gravity = np.r_[0, 0, -9.81 * robot.mass, 0, 0, 0]
+    assert wrench + gravity == pytest.approx(ctrl.servo.rate(kin.data.hg.vector, kin.com(),
+                                                             ctrl.com_task.reference,
+                                                             np.zeros(6)), abs=0.05)
+    F = ctrl.force_map()
+    residual = kin.M @ command.qdd + kin.h - np.r_[np.zeros(6), command.tau] - F @ command.forces
+    assert np.abs(residual).max() < 1e-3
+    for contact in ctrl.contacts:
+        f = world[contact.name]
+        assert f[:, 2].min() > -1e-4
+        assert np.all(np.linalg.norm(f[:, :2], axis=1) <= 0.95 * f[:, 2] + 1e-4)
+    assert np.abs(command.forces - ctrl.f_star).max() < 0.5  # f* realised (N)
+    assert np.all(np.abs(command.tau) <= robot.effort_limit + 1e-9)
+
+
+def test_balance_holds_with_the_momentum_controller():
+    summary = Balance(3.0, controller="momentum").run(Balance(3.0).theta0).summary
+    assert not summary["fell"] and summary["qp_failures"] == 0
+    assert summary["com_drift_max"] < 0.005
+
+
+# Sit-to-stand ------------------------------------------------------------------------------------
+class Lifted(Standing):
+    """Sit-to-stand with a constant world force on the pelvis."""
+
+    def __init__(self, lift, exploit_support=True):
+        super().__init__(controller="momentum")
+        self.lift = np.array(lift, float)
+        self.setup.controller.servo.exploit_support = exploit_support
+
+    def reset_controller(self, setup):
+        super().reset_controller(setup)
+        setup.sim.set_body_force("root_link", self.lift)
+
+
+def lifted_run(lift, exploit_support=True):
+    """(rollout, V per tick, alpha per tick) of a sit-to-stand with `lift` on the pelvis."""
+    scenario = Lifted(lift, exploit_support)
+    ctrl = scenario.setup.controller
+    compute, trace = ctrl.compute, []
+
+    def traced(q, v):
+        command = compute(q, v)
+        trace.append((ctrl.servo.lyapunov, ctrl.servo.alpha))
+        return command
+
+    ctrl.compute = traced
+    rollout = scenario.run(MIDDLE)
+    V, alpha = np.array(trace).T
+    return rollout, V, alpha
+
+
+@pytest.fixture(scope="module")
+def unhelped():
+    return lifted_run((0.0, 0.0, 0.0))
+
+
+def test_sit_to_stand_without_support(unhelped):
+    rollout, V, _ = unhelped
+    s = rollout.summary
+    assert s["controller"] == "momentum" and s["stood"] and not s["fell"]
+    assert s["time_to_height"] > RELEASE_TIME and s["qp_failures"] <= 5
+    assert V[-1] < 0.02 * V.max()  # the release is a struggle, then V settles (eq. 5)
+
+
+def test_sit_to_stand_with_the_forearm_support():
+    scenario = make_scenario("standing", support=True, controller="momentum")
+    rollout = scenario.run(MIDDLE)
+    assert rollout.summary["stood"] and not rollout.summary["fell"]
+    force, moment = scenario.measured_support()  # what the controller read: 2 x (3.7, 0, 3.7)
+    assert force == pytest.approx(2 * SUPPORT_FORCE)
+    assert np.linalg.norm(moment) > 0.0
+
+
+def test_help_along_the_motion_makes_v_decrease_faster_and_the_robot_rise_sooner(unhelped):
+    plain, V_plain, _ = unhelped
+    helped, V_helped, alpha = lifted_run((0.0, 0.0, LIFT))
+    assert helped.summary["stood"]
+    assert alpha.min() < 0 < alpha.max()  # kept while it reduces the error, cancelled otherwise
+    assert V_helped.sum() < 0.6 * V_plain.sum()  # eq. 7: V decreases faster
+    assert V_helped.max() < 0.6 * V_plain.max()
+    assert helped.summary["time_to_height"] < plain.summary["time_to_height"]
+    # The same lift wholly cancelled (eq. 4's servo alone, as feedback linearisation does) is
+    # wasted: the rise is no sooner than unhelped.
+    cancelled, V_cancelled, _ = lifted_run((0.0, 0.0, LIFT), exploit_support=False)
+    assert cancelled.summary["time_to_height"] >= plain.summary["time_to_height"]
+    assert V_cancelled.sum() > 0.8 * V_plain.sum()
+
+
+def test_a_force_against_the_motion_is_cancelled_as_without_help(unhelped):
+    plain, V_plain, _ = unhelped
+    pushed, V_pushed, _ = lifted_run((0.0, 0.0, -LIFT / 2))
+    s = pushed.summary
+    assert s["stood"]
+    assert s["time_to_height"] == pytest.approx(plain.summary["time_to_height"], abs=0.021)
+    n = min(len(pushed.series["com"]), len(plain.series["com"]))
+    assert np.abs(pushed.series["com"][:n] - plain.series["com"][:n]).max() < 0.01
+    assert V_pushed.sum() == pytest.approx(V_plain.sum(), rel=0.25)
+
+
+# TCO on top of it -------------------------------------------------------------------------------
+def test_tco_study_with_the_momentum_controller_finds_a_middle_waypoint_that_stands():
+    """Algorithm 1 unchanged (the seed: TCO is controller independent)."""
+    from core.solvers import make_solver
+    from core.study import TCOStudy, run_study
+
+    scenario = make_scenario("standing", controller="momentum")
+    study = TCOStudy(make_solver("bo", scenario.lower, scenario.upper, scenario.theta0, seed=0),
+                     scenario.theta0, budget=3)
+    result = run_study(study, lambda theta: ((None if (r := scenario.run(theta)).failed
+                                              else r.cost.total), r))
+    assert result.original_payload.summary["fell"]
+    assert result.best_payload.summary["stood"] and result.best_relative_cost < 1.0
+    assert result.best_payload.summary["controller"] == "momentum"
+
+
+def tcopt(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="tcopt")
+    cli.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def test_cli_takes_the_controller(capsys):
+    assert tcopt(["simulate", "balance", "--duration", "0.5", "--controller", "momentum",
+                  "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["controller"] == "momentum" and not out["fell"]
+    assert tcopt(["optimize", "standing", "--controller", "momentum", "--budget", "1",
+                  "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["original"]["controller"] == "momentum" and out["evaluations"] == 1
+    assert tcopt(["simulate", "balance", "--controller", "pid"]) == 2
+    assert "controller must be one of" in capsys.readouterr().err
+
+
+def test_the_controller_needs_a_com_and_a_posture_task():
+    setup = Balance(1.0).setup
+    com_only = [t for t in setup.tasks.values() if t.name == "com"]
+    with pytest.raises(ValueError, match="PostureTask"):
+        MomentumController(setup.robot, com_only, setup.controller.contacts)
+
+
+def test_pinocchio_centroidal_momentum_is_what_the_servo_reads():
+    """H of eq. 1 is Pinocchio's centroidal momentum (computed in the tick's update)."""
+    setup = Balance(1.0, controller="momentum").setup
+    kin = setup.controller.kin
+    v = np.random.default_rng(0).normal(size=setup.robot.nv) * 0.1
+    kin.update(setup.q0, v)
+    data = kin.model.createData()
+    pin.computeCentroidalMomentum(kin.model, data, setup.q0, v)
+    assert kin.data.hg.vector == pytest.approx(data.hg.vector)
+    assert kin.data.hg.linear == pytest.approx(setup.robot.mass * kin.com_velocity())
