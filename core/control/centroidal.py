@@ -51,11 +51,14 @@ class CentroidalServo:
         """Hdot* (6) from H, the CoM x and its reference rows (x_d, xd_d, xdd_d)."""
         m = self.mass
         x_d, xd_d, xdd_d = reference
-        self.error = momentum - np.r_[m * xd_d, np.zeros(3)]
-        self.integral = np.r_[m * (com - x_d), np.zeros(3)]
-        self.alpha, _ = decompose(f_support, self.error)
-        self.lyapunov = 0.5 * (self.error @ self.error + self.kp * self.integral @ self.integral)
-        nominal = np.r_[m * xdd_d, np.zeros(3)] - self._kd * self.error - self.kp * self.integral
+        error, integral = self.error, self.integral
+        np.subtract(momentum, 0.0, out=error)
+        error[:3] -= m * xd_d
+        integral[:3] = m * (com - x_d)
+        self.alpha, _ = decompose(f_support, error)
+        self.lyapunov = 0.5 * (error @ error + self.kp * integral @ integral)
+        nominal = -self._kd * error - self.kp * integral
+        nominal[:3] += m * xdd_d
         if not self.exploit_support:
             return nominal
         return nominal + helping_part(f_support, self.error)

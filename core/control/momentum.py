@@ -151,8 +151,7 @@ class MomentumController:
     def _support(self) -> np.ndarray:
         if self.support_wrench is None:
             return np.zeros(6)
-        force, moment = self.support_wrench()
-        return np.r_[force, moment]
+        return np.concatenate(self.support_wrench())
 
     def _stage_forces(self, com_from_base: np.ndarray, support: np.ndarray):
         """Stage 1: f* whose CoM wrench, with gravity and the support, gives Hdot* (eq. 2, 6)."""

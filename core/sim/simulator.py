@@ -49,9 +49,9 @@ class Simulator:
     def applied_wrench(self, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Total external force applied to the bodies, and its moment about `point` (world)."""
         applied = self.data.xfrc_applied
-        force = applied[:, :3]
-        moment = applied[:, 3:] + np.cross(self.data.xipos - point, force)
-        return force.sum(axis=0), moment.sum(axis=0)
+        (fx, fy, fz), (rx, ry, rz) = applied[:, :3].T, (self.data.xipos - point).T
+        lever = np.array([ry @ fz - rz @ fy, rz @ fx - rx @ fz, rx @ fy - ry @ fx])
+        return applied[:, :3].sum(axis=0), applied[:, 3:].sum(axis=0) + lever
 
     def contact_bodies(self) -> set[str]:
         """Names of robot bodies touching the environment now."""
