@@ -4,7 +4,8 @@ Sit-to-stand at the middle waypoint (0.05, -0.11, 0.36), default 100 Hz control:
 
 - time to reach z = 0.5 m (absolute, and after the thigh release at 2.0 s), without and with
   the 5.23 N forearm support, for both controllers;
-- per-tick time of each controller's `compute` over those rollouts (median, p95);
+- per-tick time of each controller's `compute` over those rollouts (median, p95), wall and
+  thread CPU time;
 - the helping term of eq. 6: a helper lifting the pelvis with `--lift` N, the momentum
   controller exploiting it (alpha <= 0 kept) or cancelling it (eq. 4 alone), with the
   integral of V (eq. 4) over the rollout.
@@ -16,11 +17,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import numpy as np
 
 from core.control.momentum import MomentumController
+from core.rollout import Rollout
 from core.scenarios.standing import RELEASE_TIME, Standing
 
 MIDDLE = (0.05, -0.11, 0.36)
@@ -28,36 +31,42 @@ CONTROLLERS = ("weighted_qp", "momentum")
 
 
 class LiftedStanding(Standing):
-    """Sit-to-stand with a constant world force on the pelvis (a helper lifting)."""
+    """Sit-to-stand with the momentum controller and a constant world force on the pelvis (a
+    helper lifting). On the pelvis, the force's generalised force is on the floating base
+    alone, so the wrench at the CoM that the controller measures is all that acts.
+    exploit_support=False: the controller cancels it (eq. 4's servo alone)."""
 
-    def __init__(self, lift: np.ndarray, **kwargs):
-        super().__init__(**kwargs)
+    def __init__(self, lift, exploit_support: bool = True):
+        super().__init__(controller="momentum")
         self.lift = np.asarray(lift, float)
+        self.setup.controller.servo.exploit_support = exploit_support
 
     def reset_controller(self, setup):
         super().reset_controller(setup)
         setup.sim.set_body_force("root_link", self.lift)
 
 
-def timed_run(scenario: Standing, theta=MIDDLE) -> tuple[dict, np.ndarray, np.ndarray]:
-    """One rollout: its summary, the tick times (us) of `compute`, and V per tick (momentum)."""
+def traced_run(scenario: Standing, theta=MIDDLE) -> tuple[Rollout, dict[str, np.ndarray]]:
+    """One rollout and its per-tick trace: `compute` wall and thread CPU times (us), and for
+    the momentum controller V of eq. 4 and alpha of eq. 5c."""
     ctrl = scenario.setup.controller
-    compute, ticks, lyapunov = ctrl.compute, [], []
+    compute, rows = ctrl.compute, []
+    momentum = isinstance(ctrl, MomentumController)
 
-    def timed(q, v):
-        started = time.perf_counter_ns()
+    def traced(q, v):
+        started, cpu = time.perf_counter_ns(), time.thread_time_ns()
         command = compute(q, v)
-        ticks.append((time.perf_counter_ns() - started) / 1e3)
-        if isinstance(ctrl, MomentumController):
-            lyapunov.append(ctrl.servo.lyapunov)
+        times = ((time.perf_counter_ns() - started) / 1e3, (time.thread_time_ns() - cpu) / 1e3)
+        rows.append(times + ((ctrl.servo.lyapunov, ctrl.servo.alpha) if momentum else ()))
         return command
 
-    ctrl.compute = timed
+    ctrl.compute = traced
     try:
-        summary = scenario.run(theta).summary
+        rollout = scenario.run(theta)
     finally:
         del ctrl.compute
-    return summary, np.array(ticks), np.array(lyapunov)
+    columns = np.array(rows).T
+    return rollout, dict(zip(("tick_us", "tick_cpu_us", "V", "alpha"), columns, strict=False))
 
 
 def _rise(summary: dict) -> dict:
@@ -70,24 +79,25 @@ def _rise(summary: dict) -> dict:
 def measure(lift: float = 40.0) -> dict:
     rises, ticks = {}, {}
     for name in CONTROLLERS:
-        all_ticks = []
+        traces = []
         for support in (False, True):
-            summary, tick_us, _ = timed_run(Standing(support=support, controller=name))
-            rises[f"{name}{' +support' if support else ''}"] = _rise(summary)
-            all_ticks.append(tick_us)
-        us = np.concatenate(all_ticks)
-        ticks[name] = {"median": float(np.median(us)), "p95": float(np.percentile(us, 95)),
-                       "ticks": int(us.size)}
+            rollout, trace = traced_run(Standing(support=support, controller=name))
+            rises[f"{name}{' +support' if support else ''}"] = _rise(rollout.summary)
+            traces.append(trace)
+        ticks[name] = {"ticks": sum(len(t["tick_us"]) for t in traces)}
+        for key in ("tick_us", "tick_cpu_us"):
+            us = np.concatenate([t[key] for t in traces])
+            ticks[name] |= {f"{key}_median": float(np.median(us)),
+                            f"{key}_p95": float(np.percentile(us, 95))}
     helped = {}
     for label, force, exploit in (("no lift", 0.0, True), ("lift, exploited", lift, True),
                                   ("lift, cancelled", lift, False)):
-        scenario = LiftedStanding((0.0, 0.0, force), controller="momentum")
-        scenario.setup.controller.servo.exploit_support = exploit
-        summary, _, lyapunov = timed_run(scenario)
-        helped[label] = _rise(summary) | {"integral_V": float(lyapunov.sum()
-                                                                / scenario.control_rate)}
+        scenario = LiftedStanding((0.0, 0.0, force), exploit_support=exploit)
+        rollout, trace = traced_run(scenario)
+        helped[label] = _rise(rollout.summary) | {"integral_V": float(trace["V"].sum()
+                                                                        / scenario.control_rate)}
     return {"middle": list(MIDDLE), "rise": rises, "tick_us": ticks, "lift_N": lift,
-            "helper": helped}
+            "helper": helped, "load_average": os.getloadavg()[0]}
 
 
 def report(result: dict) -> str:
@@ -95,9 +105,13 @@ def report(result: dict) -> str:
              f"{'run':<24}{'stood':>6}{'t(z=0.5) s':>12}{'after release':>15}{'QP fails':>10}"]
     rows = list(result["rise"].items())
     lines += [_row(name, r) for name, r in rows]
-    lines.append(f"{'controller tick':<24}{'median us':>12}{'p95 us':>10}")
-    lines += [f"{name:<24}{t['median']:>12.0f}{t['p95']:>10.0f}"
+    lines.append(f"{'controller tick (us)':<24}{'wall median':>12}{'p95':>8}{'CPU median':>12}"
+                 f"{'p95':>8}")
+    lines += [f"{name:<24}{t['tick_us_median']:>12.0f}{t['tick_us_p95']:>8.0f}"
+              f"{t['tick_cpu_us_median']:>12.0f}{t['tick_cpu_us_p95']:>8.0f}"
               for name, t in result["tick_us"].items()]
+    lines.append(f"(wall includes preemption by other load: {result['load_average']:.1f} "
+                 "runnable on average; thread CPU time does not)")
     lines.append(f"momentum controller, helper lifting the pelvis with {result['lift_N']:.0f} N")
     lines.append(f"{'run':<24}{'stood':>6}{'t(z=0.5) s':>12}{'after release':>15}{'QP fails':>10}"
                  f"{'int V':>9}")

@@ -35,10 +35,9 @@ def helping_part(f_support: np.ndarray, error: np.ndarray) -> np.ndarray:
 class CentroidalServo:
     """Hdot* of eq. 6 for a CoM reference; keeps this tick's H~, I~, alpha and V (eq. 4)."""
 
-    def __init__(self, mass: float, kp: float, kd: float, kd_angular: float,
-                 exploit_support: bool = True):
+    def __init__(self, mass: float, kp: float, kd: float, kd_angular: float):
         self.mass, self.kp = float(mass), float(kp)
-        self.exploit_support = exploit_support
+        self.exploit_support = True
         """False: eq. 4's servo alone, the support wholly cancelled (the seed's eq. 5 case)."""
         self._kd = np.r_[np.full(3, kd), np.full(3, kd_angular)]
         self.error = np.zeros(6)

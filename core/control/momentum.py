@@ -57,15 +57,14 @@ class MomentumController:
     def __init__(self, robot: RobotModel, tasks: list[Task], contacts: list[Contact],
                  kd_angular: float = 10.0, w_angular: float = 1.0, w_com: float = 1.0,
                  w_posture: float = 0.1, eps_force: float = 1e-5, tangential: float = 100.0,
-                 exploit_support: bool = True, support_wrench: SupportWrench | None = None,
+                 support_wrench: SupportWrench | None = None,
                  eps_abs: float = 1e-5, max_iter: int = 200):
         self.robot, self.tasks, self.contacts = robot, tasks, contacts
         self.kin = Kinematics(robot)
         self.com_task = _one(tasks, CoMTask)
         self.posture_task = _one(tasks, PostureTask)
         self._others = [t for t in tasks if t not in (self.com_task, self.posture_task)]
-        self.servo = CentroidalServo(robot.mass, self.com_task.kp, self.com_task.kd, kd_angular,
-                                     exploit_support)
+        self.servo = CentroidalServo(robot.mass, self.com_task.kp, self.com_task.kd, kd_angular)
         self.support_wrench = support_wrench
         self.w_com, self.w_posture = float(w_com), float(w_posture)
         self._w_wrench = np.r_[np.ones(3), np.full(3, w_angular)][:, None]

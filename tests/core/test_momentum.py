@@ -9,17 +9,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from bench.momentum_vs_qp import LiftedStanding, traced_run
 from core import cli
 from core.control.centroidal import CentroidalServo, decompose, helping_part
 from core.control.momentum import MomentumController
 from core.scenarios import make_scenario
 from core.scenarios.reaching import Balance
-from core.scenarios.standing import RELEASE_TIME, SUPPORT_FORCE, Standing
+from core.scenarios.standing import RELEASE_TIME, SUPPORT_FORCE
 
 MIDDLE = (0.05, -0.11, 0.36)
 LIFT = 40.0
-"""A helper lifting the pelvis (N). On the pelvis, the force's generalised force is on the
-floating base alone, so the wrench at the CoM that the controller measures is all that acts."""
+"""A helper lifting the pelvis (N), the bench's `LiftedStanding`."""
 
 
 # Decomposition (eq. 5a-5c) and Hdot* (eq. 6) on known vectors --------------------------------
@@ -106,34 +106,10 @@ def test_balance_holds_with_the_momentum_controller():
 
 
 # Sit-to-stand ------------------------------------------------------------------------------------
-class Lifted(Standing):
-    """Sit-to-stand with a constant world force on the pelvis."""
-
-    def __init__(self, lift, exploit_support=True):
-        super().__init__(controller="momentum")
-        self.lift = np.array(lift, float)
-        self.setup.controller.servo.exploit_support = exploit_support
-
-    def reset_controller(self, setup):
-        super().reset_controller(setup)
-        setup.sim.set_body_force("root_link", self.lift)
-
-
 def lifted_run(lift, exploit_support=True):
     """(rollout, V per tick, alpha per tick) of a sit-to-stand with `lift` on the pelvis."""
-    scenario = Lifted(lift, exploit_support)
-    ctrl = scenario.setup.controller
-    compute, trace = ctrl.compute, []
-
-    def traced(q, v):
-        command = compute(q, v)
-        trace.append((ctrl.servo.lyapunov, ctrl.servo.alpha))
-        return command
-
-    ctrl.compute = traced
-    rollout = scenario.run(MIDDLE)
-    V, alpha = np.array(trace).T
-    return rollout, V, alpha
+    rollout, trace = traced_run(LiftedStanding(lift, exploit_support), MIDDLE)
+    return rollout, trace["V"], trace["alpha"]
 
 
 @pytest.fixture(scope="module")
