@@ -51,7 +51,7 @@ class CentroidalServo:
         m = self.mass
         x_d, xd_d, xdd_d = reference
         error, integral = self.error, self.integral
-        np.subtract(momentum, 0.0, out=error)
+        np.copyto(error, momentum)
         error[:3] -= m * xd_d
         integral[:3] = m * (com - x_d)
         self.alpha, _ = decompose(f_support, error)
