@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from sqlalchemy import text
-from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import DBAPIError
 
 from core.robot.model import load_robot
 from core.scenarios import make_scenario
@@ -25,7 +25,7 @@ from services.dashboard.study_scene import theta_points
 from services.dashboard.sweep_scene import target_points
 from services.dashboard.views import RolloutRow, StudyView
 from services.store.db import session_scope
-from services.store.migrate import upgrade
+from services.store.models import Study
 from services.store.replay import decode, encode
 from services.store.rollouts import RolloutResult, add_candidates, claim, record
 from services.store.studies import create_study
@@ -202,10 +202,10 @@ def test_slider_marks_show_the_contact_release():
 
 # Reader ------------------------------------------------------------------------------------
 @pytest.fixture
-def stored(tmp_path):
-    """A SQLite store with a sweep (one study) and a standalone study with two rollouts."""
-    url = f"sqlite:///{tmp_path / 'tcopt.db'}"
-    upgrade(url)
+def stored(db_url):
+    """A store on each backend (SQLite, PostgreSQL) with a sweep (one study) and a standalone
+    study with two rollouts."""
+    url = db_url
     blob = encode(synthetic_replay())
     with session_scope(url, write=True) as session:
         sweep = create_sweep(session, name="sw", scenario="reaching", solvers=["bo"],
@@ -247,6 +247,8 @@ def test_reader_snapshots_a_study_and_its_replay(stored):
 
 def test_reader_cannot_write(stored):
     url, study_id, _ = stored
-    with Reader(url).engine.connect() as connection, pytest.raises(OperationalError,
-                                                                 match="readonly"):
+    with Reader(url).engine.connect() as connection, pytest.raises(DBAPIError,
+                                                                 match="read-?only"):
         connection.execute(text("UPDATE studies SET name = 'x'"))
+    with session_scope(url) as session:  # nothing was lost
+        assert session.get(Study, study_id).name == "alone"
