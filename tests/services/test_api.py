@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+from typing import get_args
+
 import pytest
 from service_support import TOKEN
 
+from core.scenarios import make_scenario
+from core.scenarios.base import CONTROLLERS
+from services.api.schemas import Controller
 from services.store.db import session_scope
 from services.store.models import Rollout, Study
 from services.worker.config import make_celery
@@ -78,6 +83,7 @@ def _loc(response) -> list[list]:
         ({**REACH, "solver": "cmaes", "batch_size": 4}, "batch_size"),
         ({"scenario": "reaching", "solver": "bo"}, "target"),
         ({**REACH, "name": "a\x00b"}, "name"),
+        ({**REACH, "controller": "pid"}, "controller"),
     ],
 )
 def test_invalid_study_is_422_naming_the_field(lite_api, body, field):
@@ -161,6 +167,21 @@ def test_submit_list_get_cancel(api):
     assert cancelled.status_code == 200 and cancelled.json()["state"] == "cancelled"
     assert api.post(f"/studies/{created['id']}/cancel").status_code == 409
     assert api.post("/studies/999/cancel").status_code == 404
+
+
+def test_the_controller_field_reaches_the_scenario(lite_api):
+    """`controller` is stored in the study's parameters, which the worker hands to
+    make_scenario; the default is left out. The API offers exactly core's controllers."""
+    assert get_args(Controller) == CONTROLLERS
+    body = {"scenario": "standing", "solver": "bo", "controller": "momentum"}
+    study = lite_api.post("/studies", json=body).json()
+    assert study["params"]["controller"] == "momentum"
+    assert make_scenario("standing", **study["params"]).controller == "momentum"
+    assert "controller" not in lite_api.post("/studies", json=REACH).json()["params"]
+    sweep = lite_api.post("/sweeps", json={"targets": [[0.3, -0.2, 0.5]], "solvers": ["bo"],
+                                           "controller": "momentum"}).json()
+    studies = lite_api.get("/studies", params={"sweep_id": sweep["id"]}).json()["items"]
+    assert [s["params"]["controller"] for s in studies] == ["momentum"]
 
 
 def test_cancel_cancels_queued_rollouts(api):
