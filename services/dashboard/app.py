@@ -17,6 +17,7 @@ from services.dashboard.reader import Reader
 from services.dashboard.replays import FrameStore
 from services.dashboard.robot import load_urdf
 from services.dashboard.session import Session
+from services.dashboard.study_scene import bench_pose
 
 log = logging.getLogger(__name__)
 
@@ -27,6 +28,9 @@ class Dashboard:
     def __init__(self, url: str, host: str = "127.0.0.1", port: int = 8080,
                  poll_s: float = POLL_S):  # fmt: skip
         load_urdf()  # meshes ready before the first tab asks for a robot
+        # The bench's pose needs core's seat settle (~2.5 s): done before a tab opens a
+        # sit-to-stand study, not inside its first frame.
+        threading.Thread(target=bench_pose, name="bench-pose", daemon=True).start()
         self.reader = Reader(url)
         self.frames = FrameStore(self.reader)
         self.server = viser.ViserServer(host=host, port=port, label="tcopt dashboard",

@@ -1,5 +1,6 @@
 """The dashboard in a real browser: headless Chromium (Debian's) on a database that holds a
-finished reaching study, run through core and written with the store's repository functions.
+finished reaching study and a sit-to-stand study with support, run through core and written
+with the store's repository functions.
 
 Screenshots are kept under artifacts/ (gitignored). The first-frame times are printed, not
 asserted (timings belong in bench/, and software WebGL here is no user's browser).
@@ -38,6 +39,7 @@ CHROMIUM_ARGS = ["--no-sandbox", "--headless", "--enable-unsafe-swiftshader", "-
                  "--disable-sync", "--no-first-run"]  # fmt: skip
 TARGET = (0.36, -0.23, 0.50)
 STUDY_NAME = "dashboard e2e reach"
+STANDING_NAME = "dashboard e2e stand"
 VIEWPORT = {"width": 1280, "height": 1000}
 PANEL_X = 880  # the control panel's left edge at this width: the 3-D view is left of it
 
@@ -59,25 +61,24 @@ def result_of(rollout) -> RolloutResult:
     )
 
 
-def store_reaching_study(url: str, name: str, target, budget: int = 4) -> int:
-    """Run a BO reaching study through core.study.run_study and store it as a worker would."""
-    scenario = make_scenario("reaching", target=list(target))
-    solver = make_solver("bo", scenario.lower, scenario.upper, scenario.theta0, 0)
+def store_study(url: str, name: str, scenario: str, params: dict, budget: int = 4) -> int:
+    """Run a BO study through core.study.run_study and store it as a worker would."""
+    scene = make_scenario(scenario, **params)
+    solver = make_solver("bo", scene.lower, scene.upper, scene.theta0, 0)
     rollouts = []
 
     def evaluate(theta):
-        rollout = scenario.run(theta)
+        rollout = scene.run(theta)
         rollouts.append(rollout)
         return (None if rollout.failed or rollout.cost is None else rollout.cost.total), None
 
-    result = run_study(TCOStudy(solver, scenario.theta0, budget=budget), evaluate)
+    result = run_study(TCOStudy(solver, scene.theta0, budget=budget), evaluate)
     original = rollouts[0]
     with session_scope(url, write=True) as session:
         study = create_study(
-            session, name=name, scenario="reaching", params={"target": list(target)},
-            solver="bo", solver_options={}, seed=0, budget=budget,
-            lower=scenario.lower.tolist(), upper=scenario.upper.tolist(),
-            theta0=scenario.theta0.tolist(),
+            session, name=name, scenario=scenario, params=params, solver="bo",
+            solver_options={}, seed=0, budget=budget, lower=scene.lower.tolist(),
+            upper=scene.upper.tolist(), theta0=scene.theta0.tolist(),
         )  # fmt: skip
         for evaluation, rollout in zip(result.history, rollouts, strict=True):
             (rollout_id,) = add_candidates(session, study, [(evaluation.index,
@@ -88,8 +89,10 @@ def store_reaching_study(url: str, name: str, target, budget: int = 4) -> int:
             record(session, row, result_of(rollout), ratios)
         study.state, study.reason, study.best_index = "done", result.reason, result.best_index
         study.finished_at = utcnow()
-        best = rollouts[result.best_index]
-        study.case = classify(bool(original.summary["attained"]), bool(best.summary["attained"]))
+        if scenario == "reaching":
+            best = rollouts[result.best_index]
+            study.case = classify(bool(original.summary["attained"]),
+                                  bool(best.summary["attained"]))
         return study.id
 
 
@@ -116,7 +119,8 @@ def database(tmp_path_factory):
     path = tmp_path_factory.mktemp("dashboard") / "tcopt.db"
     url = f"sqlite:///{path}"
     upgrade(url)
-    store_reaching_study(url, STUDY_NAME, TARGET)
+    store_study(url, STANDING_NAME, "standing", {"support": True}, budget=2)
+    store_study(url, STUDY_NAME, "reaching", {"target": list(TARGET)})  # newest: opened first
     return url
 
 
@@ -235,3 +239,38 @@ def test_a_new_study_appears_without_reload(tab, database):
     tab.get_by_role("option", name=re.compile("written later · queued")).wait_for(
         timeout=30_000)
     tab.keyboard.press("Escape")
+
+
+def bench_pixels(path: Path) -> int:
+    """Pixels of the sit-to-stand bench's brown in the 3-D view (not the robot's red, not the
+    ghost's pale skin)."""
+    image = np.asarray(Image.open(path).convert("RGB"), dtype=int)[:, :PANEL_X]
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    return int(np.count_nonzero((r > 100) & (r > 1.25 * g) & (r < 1.9 * g) & (g > 1.4 * b)))
+
+
+def test_a_sit_to_stand_study_shows_the_bench_and_the_release(tab):
+    """The standing study: the bench is drawn, the contact release is marked under the time
+    slider, and moving the slider past it moves the robot (the 'thigh contacts released'
+    label is drawn in the 3-D canvas: look at the kept screenshot)."""
+    pick(tab, "Open", re.compile(STANDING_NAME))
+    tab.wait_for_selector("text=with external support", timeout=60_000)
+    tab.wait_for_selector("text=first frame of #", timeout=60_000)
+    assert tab.get_by_text("release", exact=True).count() == 1  # the slider's mark
+    time.sleep(2.0)
+    seated = ARTIFACTS / "dashboard_standing_seated.png"
+    tab.screenshot(path=seated)
+    number = "contains(@class, 'NumberInput-input')"  # the typed value beside the slider
+    time_field = tab.get_by_text("Time (s)", exact=True).locator(
+        f"xpath=ancestor::div[.//input[{number}]][1]//input[{number}]")
+    time_field.fill("3.0")
+    time_field.press("Enter")
+    time.sleep(2.0)
+    risen = ARTIFACTS / "dashboard_standing_released.png"
+    tab.screenshot(path=risen)
+    for shot in (seated, risen):
+        assert robot_pixels(shot) > 2000, f"no robot in {shot.name}"
+        assert bench_pixels(shot) > 2500, f"no bench in {shot.name}"
+    before, after = (np.asarray(Image.open(p).convert("RGB"), dtype=int)[:, :PANEL_X]
+                     for p in (seated, risen))
+    assert np.count_nonzero(np.abs(before - after).sum(axis=2) > 60) > 2000  # it moved
