@@ -75,6 +75,17 @@ class Contact:
         return f
 
 
+def split_forces(kin: Kinematics, active: list[Contact],
+                 forces: np.ndarray) -> dict[str, np.ndarray]:
+    """A QP solution's force vector as world-frame point forces per active contact, in the
+    order the controllers stack them."""
+    out, col = {}, 0
+    for c in active:
+        out[c.name] = c.world_forces(kin, forces[col:col + c.n_force])
+        col += c.n_force
+    return out
+
+
 def _skew(p: np.ndarray) -> np.ndarray:
     return np.array([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import proxsuite
 
-from core.control.contacts import Contact
+from core.control.contacts import Contact, split_forces
 from core.control.kinematics import Kinematics
 from core.control.tasks import Task
 from core.robot.model import RobotModel
@@ -271,8 +271,4 @@ class WholeBodyController:
 
     def contact_forces(self, forces: np.ndarray) -> dict[str, np.ndarray]:
         """Split a solution's force vector into world-frame point forces per active contact."""
-        out, col = {}, 0
-        for c in self._active:
-            out[c.name] = c.world_forces(self.kin, forces[col:col + c.n_force])
-            col += c.n_force
-        return out
+        return split_forces(self.kin, self._active, forces)

@@ -41,7 +41,7 @@ import pinocchio as pin
 import proxsuite
 
 from core.control.centroidal import CentroidalServo
-from core.control.contacts import Contact
+from core.control.contacts import Contact, split_forces
 from core.control.controller import INF, LIMIT_HORIZON, REG_QDD, SOLVED, Command, InitialGuess
 from core.control.kinematics import Kinematics
 from core.control.tasks import CoMTask, PostureTask, Task
@@ -207,11 +207,7 @@ class MomentumController:
 
     def contact_forces(self, forces: np.ndarray) -> dict[str, np.ndarray]:
         """Split a solution's force vector into world-frame point forces per active contact."""
-        out, col = {}, 0
-        for c in self._active:
-            out[c.name] = c.world_forces(self.kin, forces[col:col + c.n_force])
-            col += c.n_force
-        return out
+        return split_forces(self.kin, self._active, forces)
 
 
 def joint_acceleration_bounds(robot: RobotModel, qj: np.ndarray, vj: np.ndarray,
