@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,10 @@ FALL_COM_ERROR = 0.10
 MAX_QP_FAILURE_STREAK = 20
 CONTROLLERS = ("weighted_qp", "momentum")
 """The weighted QP (`WholeBodyController`) or the seed's two-stage `MomentumController`."""
+
+
+class RolloutAborted(Exception):
+    """`Scenario.run` was told to stop: its caller no longer wants the result."""
 
 
 @dataclass
@@ -118,7 +123,9 @@ class Scenario:
             raise ValueError(f"theta must be three finite numbers, got {theta.tolist()}")
         return theta
 
-    def run(self, theta) -> Rollout:
+    def run(self, theta, should_stop: Callable[[], bool] | None = None) -> Rollout:
+        """Simulate theta's rollout; `should_stop`, asked every control tick, aborts it
+        (RolloutAborted), e.g. when a worker's lease on it was taken back."""
         theta = self.check_theta(theta)
         setup = self.setup
         sim, ctrl, robot = setup.sim, setup.controller, setup.robot
@@ -134,6 +141,8 @@ class Scenario:
         ticks = 0
         while True:
             t = sim.time
+            if should_stop is not None and should_stop():
+                raise RolloutAborted(f"stopped at t={t:.3f} s")
             q, v = sim.state()
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
                 error = stop = f"simulation diverged at t={t:.3f} s"

@@ -3,6 +3,8 @@ advance the study in one transaction, then hand the next rollouts to the broker.
 
 The worker that completes a batch also runs the first rollout of the next one itself (its
 scenario is warm in this process and no broker round trip is needed); the others are queued.
+A rollout whose lease the reaper takes back while it runs is abandoned at the next heartbeat:
+its new attempt gives the result, and the process is free for other work.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 from sqlalchemy import select
 
 from core.costs import CostBreakdown, relative_costs
+from core.scenarios.base import RolloutAborted
 from services.settings import Settings
 from services.store.db import session_scope
 from services.store.models import STUDY_ACTIVE, Rollout, Study
@@ -47,11 +50,14 @@ class Job:
     theta: list[float]
 
 
-def simulate(job: Job) -> RolloutResult:
-    """Run the scenario; any exception becomes a failed result carrying its message."""
+def simulate(job: Job, should_stop=None) -> RolloutResult | None:
+    """Run the scenario; any exception becomes a failed result carrying its message. None
+    when `should_stop` aborted it: there is no result, the rollout's new attempt gives one."""
     started = time.perf_counter()
     try:
-        rollout = get_scenario(job.scenario, job.params).run(np.array(job.theta))
+        rollout = get_scenario(job.scenario, job.params).run(np.array(job.theta), should_stop)
+    except RolloutAborted:
+        return None
     except Exception as exc:  # a broken rollout is data for the study, not a worker crash
         log.exception("rollout %s raised", job.rollout_id)
         return RolloutResult(
@@ -117,8 +123,12 @@ class Executor:
         with session_scope(self.url, write=True) as session:
             job = self._claim(session, rollout_id)
         while job is not None:
-            with Heartbeat(self.url, job.rollout_id, self.owner, self.settings.heartbeat_s):
-                result = simulate(job)
+            with Heartbeat(self.url, job.rollout_id, self.owner,
+                           self.settings.heartbeat_s) as beat:  # fmt: skip
+                result = simulate(job, beat.lost.is_set)
+            if result is None:  # the reaper took the lease back: another attempt runs it
+                log.warning("abandoned rollout %s: its lease was taken back", job.rollout_id)
+                return
             job = self._store(job, result)
 
     def _store(self, job: Job, result: RolloutResult) -> Job | None:

@@ -1,11 +1,12 @@
 """Reaching while balancing, simulated: a near target is attained, a far one is not and the
-robot stays up, and the default control rate behaves as 1 kHz control does."""
+robot stays up, the default control rate behaves as 1 kHz control does, and a rollout can be
+told to stop."""
 
 import numpy as np
 import pytest
 
-from core.scenarios.base import DEFAULT_CONTROL_RATE
-from core.scenarios.reaching import ATTAIN_RADIUS, Reaching
+from core.scenarios.base import DEFAULT_CONTROL_RATE, RolloutAborted
+from core.scenarios.reaching import ATTAIN_RADIUS, Balance, Reaching
 
 NEAR = (0.25, -0.22, 0.60)
 FAR = (0.60, -0.40, 0.95)
@@ -56,3 +57,16 @@ def test_default_control_rate_ends_as_one_kilohertz(near_rollouts):
     for task in ("r_hand", "com"):
         gap = np.linalg.norm(slow.series[task][:n] - fast.series[task][:n], axis=1)
         assert gap.max() < 0.005, task
+
+
+def test_a_rollout_told_to_stop_raises_instead_of_returning_a_result():
+    scenario = Balance(2.0)
+    asked = []
+
+    def should_stop():
+        asked.append(scenario.setup.sim.time)
+        return len(asked) > 5
+
+    with pytest.raises(RolloutAborted, match="stopped at t=0.050 s"):
+        scenario.run(scenario.theta0, should_stop)
+    assert scenario.run(scenario.theta0, lambda: False).summary["t_end"] >= 2.0  # still usable

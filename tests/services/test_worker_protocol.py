@@ -6,7 +6,9 @@ so that the service's driving of Algorithm 1 can be compared with core's serial 
 
 from __future__ import annotations
 
+import logging
 import threading
+import time
 from datetime import timedelta
 
 import numpy as np
@@ -240,6 +242,41 @@ def test_reaper_requeues_then_fails_lost_rollouts(executor):
         rollouts[0].error
     )
     assert study.state == "failed" and "original rollout" in study.reason  # it advanced
+
+
+def test_a_rollout_whose_lease_is_taken_back_is_abandoned(db_url, tmp_path, caplog):
+    """A real reaching rollout: the lease is taken back as the reaper does while it runs; the
+    worker stops simulating at its next heartbeat and stores nothing (a result would be stored:
+    a re-queued rollout is still pending), so the new attempt gives the one result."""
+    settings = Settings(data_dir=tmp_path, database_url=db_url, heartbeat_s=0.05)
+    worker = Executor(settings, Dispatcher(make_celery(settings)))
+    study_id = new_study(worker, solver="bo", budget=2)
+    worker.start(study_id)
+    (rollout_id,) = queued(worker, study_id)
+    taken = threading.Event()
+
+    def take_the_lease_back():
+        while not taken.is_set():
+            with session_scope(worker.url, write=True) as session:
+                taken_back = session.execute(
+                    update(Rollout).where(Rollout.id == rollout_id, Rollout.state == "running")
+                    .values(state="queued", lease_owner=None))  # fmt: skip
+                if taken_back.rowcount:
+                    taken.set()
+            time.sleep(0.01)
+
+    reaper = threading.Thread(target=take_the_lease_back, daemon=True)
+    reaper.start()
+    with caplog.at_level(logging.WARNING, logger="services.worker.execute"):
+        worker.run(rollout_id)
+    taken.set()
+    reaper.join()
+    assert f"abandoned rollout {rollout_id}" in caplog.text
+    study, stored = rows(worker, study_id)
+    assert [(r.state, r.j_c) for r in stored] == [("queued", None)]
+    worker.run(rollout_id)  # the new attempt
+    study, stored = rows(worker, study_id)
+    assert stored[0].state == "done" and stored[0].attempts == 2 and len(stored) == 2
 
 
 def test_reaper_cancels_lost_rollouts_of_a_cancelled_study(executor):
