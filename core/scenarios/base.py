@@ -54,6 +54,9 @@ class Setup:
 class Scenario:
     name = "scenario"
     cost_tasks: tuple[str, ...] = ()
+    visual = True
+    """Keep the robot's meshes in the MuJoCo scene, for rendering. Set it to False before the
+    first rollout to simulate without them (the same physics, ~50 MB less per scenario)."""
 
     def __init__(self, control_rate: int = DEFAULT_CONTROL_RATE, controller: str = "weighted_qp"):
         if control_rate not in CONTROL_RATES:

@@ -91,7 +91,7 @@ class Reaching(Scenario):
         for task in tasks.values():
             task.set_reference(task.position(ctrl.kin))
         self._start = {name: task.position(ctrl.kin) for name, task in tasks.items()}
-        sim = Simulator(robot)
+        sim = Simulator(robot, visual=self.visual)
         return Setup(robot, sim, ctrl, tasks, self._q0, FOOT_BODIES)
 
     def trajectories(self, theta, setup):

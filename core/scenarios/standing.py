@@ -110,7 +110,8 @@ def seated_start() -> tuple[np.ndarray, float, float, tuple[np.ndarray, ...]]:
 def _settled(robot: RobotModel, q0: np.ndarray, bench_x: float, bench_top: float) -> np.ndarray:
     """Let the robot rest onto floor and bench under a stiff joint PD, so that every contact
     the controller assumes is physically there when it takes over."""
-    sim = Simulator(robot, bench=Bench(bench_x, bench_top), seat_boxes=_seat_boxes())
+    sim = Simulator(robot, bench=Bench(bench_x, bench_top), seat_boxes=_seat_boxes(),
+                    visual=False)  # settling only
     sim.reset(q0)
     for _ in range(round(SETTLE_TIME / TIMESTEP)):
         q, v = sim.state()
@@ -171,7 +172,7 @@ class Standing(Scenario):
         ctrl.kin.update(self._q0, np.zeros(robot.nv))
         self._start = {name: task.position(ctrl.kin) for name, task in tasks.items()}
         sim = Simulator(robot, bench=Bench(self.bench_x, self.bench_top),
-                        seat_boxes=_seat_boxes())
+                        seat_boxes=_seat_boxes(), visual=self.visual)
         return Setup(robot, sim, ctrl, tasks, self._q0, FOOT_BODIES | THIGH_BODIES)
 
     def trajectories(self, theta, setup):

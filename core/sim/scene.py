@@ -62,17 +62,21 @@ def _joint_axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 def build_spec(robot: RobotModel, bench: Bench | None = None,
-               seat_boxes: tuple[SeatBox, ...] = (), sites: dict[str, tuple[str, pin.SE3]] = None
-               ) -> mujoco.MjSpec:
-    """The scene's MjSpec. `sites`: name -> (body, placement in body) for frames we track."""
+               seat_boxes: tuple[SeatBox, ...] = (), sites: dict[str, tuple[str, pin.SE3]] = None,
+               visual: bool = True) -> mujoco.MjSpec:
+    """The scene's MjSpec. `sites`: name -> (body, placement in body) for frames we track.
+    visual=False drops the visual meshes (~50 MB compiled), which never touch the dynamics."""
     spec = mujoco.MjSpec.from_string(_urdf_text())
     spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     for geom in list(spec.geoms):
-        if geom.group == 0:  # URDF collision meshes: replaced by our contact shapes
+        if geom.group == 0 or not visual:  # URDF collision meshes: replaced by our shapes
             spec.delete(geom)
         else:
             geom.contype, geom.conaffinity = 0, 0
+    if not visual:
+        for mesh in list(spec.meshes):
+            spec.delete(mesh)
     for name, value in robot.locked.items():
         joint = spec.joint(name)
         body = joint.parent

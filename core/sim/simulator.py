@@ -12,9 +12,9 @@ from core.sim.state_map import StateMap
 
 class Simulator:
     def __init__(self, robot: RobotModel, bench: Bench | None = None,
-                 seat_boxes: tuple[SeatBox, ...] = (), sites=None):
+                 seat_boxes: tuple[SeatBox, ...] = (), sites=None, visual: bool = True):
         self.robot = robot
-        self.model = build_spec(robot, bench, seat_boxes, sites).compile()
+        self.model = build_spec(robot, bench, seat_boxes, sites, visual).compile()
         self.data = mujoco.MjData(self.model)
         self.state_map = StateMap(robot, self.model)
         self._body_names = [self.model.body(i).name for i in range(self.model.nbody)]

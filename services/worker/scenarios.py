@@ -1,7 +1,8 @@
 """Scenarios built once per worker process and reused by every rollout of their study.
 
-Building one (robot model, simulator, controller) costs ~0.15 s, a rollout ~0.5-1 s, so a
+Building one (robot model, simulator, controller) costs ~0.1 s, a rollout ~0.5-1.5 s, so a
 worker keeps the most recently used ones; the key is the study's scenario name and params.
+Workers never render: their scenes leave out the visual meshes (~50 MB each).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ def get_scenario(name: str, params: dict[str, Any]) -> Scenario:
     scenario = _cache.get(key)
     if scenario is None:
         scenario = make_scenario(name, **params)
+        scenario.visual = False
         _cache[key] = scenario
         while len(_cache) > CAPACITY:
             _cache.popitem(last=False)

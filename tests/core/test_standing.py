@@ -4,6 +4,7 @@ lower middle waypoint stands (the seed's Fig. 6), and its cost is far below the 
 import numpy as np
 import pytest
 
+from core.scenarios import make_scenario
 from core.scenarios.standing import RELEASE_TIME, Standing
 
 STANDING_MIDDLE = (0.05, -0.11, 0.36)
@@ -73,3 +74,15 @@ def test_bo_study_finds_a_middle_waypoint_that_stands(scenario):
 
 def _cost(rollout):
     return (None if rollout.failed else rollout.cost.total), rollout
+
+
+@pytest.mark.parametrize("name,params,theta", [("balance", {"duration": 1.0}, None),
+                                               ("standing", {"support": True}, STANDING_MIDDLE)])
+def test_a_scene_without_meshes_simulates_the_same(name, params, theta):
+    """Workers simulate without the visual meshes: same physics to the last bit."""
+    with_meshes, without = make_scenario(name, **params), make_scenario(name, **params)
+    without.visual = False
+    theta = with_meshes.theta0 if theta is None else theta
+    a, b = with_meshes.run(theta), without.run(theta)
+    assert without.setup.sim.model.nmesh == 0 < with_meshes.setup.sim.model.nmesh
+    assert np.array_equal(a.series["q"], b.series["q"]) and a.cost.total == b.cost.total
