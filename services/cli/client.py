@@ -12,7 +12,7 @@ from tqdm import tqdm
 
 from services.cli import CLIError
 from services.cli.http import Api
-from services.cli.render import study_lines, sweep_lines
+from services.cli.text_views import study_lines, sweep_lines
 
 FINAL = ("done", "failed", "cancelled")
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from services.cli import CLIError
 from services.cli.client import follow
 from services.cli.http import Api
-from services.cli.render import sweep_lines
+from services.cli.text_views import sweep_lines
 from services.cli.up import Stack, announce, run_until_interrupted, settings_from, stack_options
 
 
