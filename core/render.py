@@ -120,7 +120,7 @@ def _nearest(t: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 
 def write_animation(path: Path, frames: list[np.ndarray], fps: float) -> None:
-    """An animated GIF (Pillow) or MP4 (needs PyAV: `pip install av`) of the frames."""
+    """An animated GIF (Pillow) or MP4 (H.264 through PyAV) of the frames."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".gif":

@@ -54,8 +54,6 @@ def cmd_render(args) -> int:
         frames = render_rollout(_url(args), args.rollout_id, out, args.fps, args.size)
     except LookupError as exc:
         raise CLIError(str(exc)) from None
-    except ImportError as exc:
-        raise CLIError(f"cannot write {out.name}: {exc}") from None
     print(f"wrote {out} ({frames} frames at {args.fps:g} fps)")
     return 0
 
@@ -73,7 +71,7 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser("render", help="animated GIF or MP4 of a stored rollout")
     p.add_argument("rollout_id", type=int)
-    p.add_argument("--out", required=True, help="FILE.gif or FILE.mp4 (MP4 needs PyAV)")
+    p.add_argument("--out", required=True, help="FILE.gif or FILE.mp4 (H.264)")
     p.add_argument("--fps", type=float, default=12.5, help="frames per second (12.5)")
     p.add_argument("--size", type=int, default=400, help="picture width and height (400)")
     p.add_argument("--db", help="database URL (default: DATABASE_URL or the data folder)")

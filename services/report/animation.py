@@ -11,11 +11,9 @@ from services.report.data import load_replay, load_rollout
 
 def render_rollout(url: str, rollout_id: int, path: Path, fps: float, size: int) -> int:
     """Write the animation; returns its frame count. Shadows are off (3x faster in software
-    GL). Raises ImportError when MP4 is asked for without PyAV."""
+    GL)."""
     from core.render import animation_indices, renderer_for, write_animation
 
-    if path.suffix.lower() == ".mp4":
-        import av  # noqa: F401 (imageio's MP4 writer)
     study, _ = load_rollout(url, rollout_id)
     replay = load_replay(url, rollout_id)
     target = study.params.get("target")

@@ -68,3 +68,16 @@ def test_gif_holds_every_frame(tmp_path, reaching):
     assert iio.imread(path, index=None).shape[0] == 3
     with pytest.raises(ValueError, match="gif or .mp4"):
         write_animation(tmp_path / "a.png", frames, fps=10)
+
+
+def test_mp4_holds_every_frame(tmp_path, reaching):
+    scenario, renderer = reaching
+    q = scenario.setup.q0
+    frames = [renderer.frame(np.r_[q[:7], q[7:] + 0.1 * k]) for k in range(4)]
+    path = tmp_path / "a.mp4"
+    write_animation(path, frames, fps=10)
+    decoded = iio.imread(path, index=None, plugin="pyav")
+    assert decoded.shape[:3] == (4, 120, 160)
+    # lossy, but the same pictures: the robot's pose changes between frames as it did
+    assert np.abs(decoded[0].astype(int) - frames[0].astype(int)).mean() < 8
+    assert np.abs(decoded[3].astype(int) - decoded[0].astype(int)).mean() > 1
