@@ -11,7 +11,14 @@ from services.cli import CLIError
 from services.cli.client import follow
 from services.cli.http import Api
 from services.cli.text_views import sweep_lines
-from services.cli.up import Stack, announce, run_until_interrupted, settings_from, stack_options
+from services.cli.up import (
+    Stack,
+    announce,
+    run_until_interrupted,
+    settings_from,
+    stack_options,
+    stop_on_signals,
+)
 
 
 def cmd_demo(args) -> int:
@@ -20,6 +27,7 @@ def cmd_demo(args) -> int:
 
     if not 1 <= args.targets <= 100:
         raise CLIError("--targets must be in [1, 100]")
+    stop_on_signals()
     settings = settings_from(args)
     token, token_file = settings.ensure_token()
     with Stack(settings, workers=args.workers, dashboard=not args.no_dashboard) as stack:

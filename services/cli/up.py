@@ -152,9 +152,15 @@ def _interrupt(*_args) -> None:
     raise KeyboardInterrupt
 
 
+def stop_on_signals() -> None:
+    """Ctrl-C (SIGINT) and SIGTERM raise KeyboardInterrupt, which stops the stack. SIGINT is
+    set explicitly: a shell starts background jobs with it ignored, which Python inherits."""
+    signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def run_until_interrupted(stack: Stack) -> None:
     """Watch the children until Ctrl-C or SIGTERM (a child that dies stops everything)."""
-    signal.signal(signal.SIGTERM, _interrupt)
     try:
         while True:
             stack.check()
@@ -164,6 +170,7 @@ def run_until_interrupted(stack: Stack) -> None:
 
 
 def cmd_up(args) -> int:
+    stop_on_signals()
     settings = settings_from(args)
     token, token_file = settings.ensure_token()
     with Stack(settings, workers=args.workers, dashboard=not args.no_dashboard) as stack:

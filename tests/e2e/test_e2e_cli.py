@@ -79,6 +79,29 @@ def test_up_submit_status_export_and_ctrl_c(tmp_path):
         assert not os.path.exists(f"/proc/{pid}") or _zombie(pid), pid
 
 
+def test_ctrl_c_stops_a_stack_started_as_a_background_job(tmp_path):
+    """`tcopt up &` from a script starts with SIGINT ignored (the shell's rule for background
+    jobs); SIGINT still stops the stack and its children."""
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if k not in ("DATABASE_URL", "BROKER_URL")}
+    env |= {"TCOPT_DATA_DIR": str(tmp_path / "data"), "TCOPT_API_PORT": str(port)}
+    up = subprocess.Popen([TCOPT, "up", "--workers", "1", "--no-dashboard"], env=env,
+                          stdout=subprocess.PIPE, text=True,
+                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        for line in up.stdout:  # the stack is up and watching its children
+            if "Ctrl-C stops everything" in line:
+                break
+        children = descendants(up.pid)
+        assert up.poll() is None and len(children) == 2
+    finally:
+        up.send_signal(signal.SIGINT)
+        output, _ = up.communicate(timeout=60)
+    assert up.returncode == 0 and "stopping" in output
+    for pid in children:
+        assert not os.path.exists(f"/proc/{pid}") or _zombie(pid), pid
+
+
 def _healthy(port: int) -> bool:
     try:
         return httpx.get(f"http://127.0.0.1:{port}/health", timeout=1).status_code == 200
