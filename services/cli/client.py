@@ -50,7 +50,7 @@ def follow(api: Api, path: str, sweep: bool, interval: float = 1.0) -> dict:
             item = api.get(path)
             done, total = _progress(item, sweep)
             progress.total, progress.n = total, done
-            progress.set_description(item["state"])
+            progress.set_description(item["state"], refresh=False)
             progress.refresh()
             if item["state"] in FINAL:
                 return item
