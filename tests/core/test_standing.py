@@ -79,10 +79,13 @@ def _cost(rollout):
 @pytest.mark.parametrize("name,params,theta", [("balance", {"duration": 1.0}, None),
                                                ("standing", {"support": True}, STANDING_MIDDLE)])
 def test_a_scene_without_meshes_simulates_the_same(name, params, theta):
-    """Workers simulate without the visual meshes: same physics to the last bit."""
+    """Workers simulate without the visual meshes: the same physics, to floating-point
+    roundoff. (Two identical scenarios in one process already differ by ~1e-6 after a few
+    seconds: Eigen's and NumPy's vectorised sums depend on their buffers' alignment.)"""
     with_meshes, without = make_scenario(name, **params), make_scenario(name, **params)
     without.visual = False
     theta = with_meshes.theta0 if theta is None else theta
     a, b = with_meshes.run(theta), without.run(theta)
     assert without.setup.sim.model.nmesh == 0 < with_meshes.setup.sim.model.nmesh
-    assert np.array_equal(a.series["q"], b.series["q"]) and a.cost.total == b.cost.total
+    np.testing.assert_allclose(b.series["q"], a.series["q"], rtol=0, atol=1e-4)
+    assert b.cost.total == pytest.approx(a.cost.total, rel=1e-5)
