@@ -13,7 +13,8 @@ from typing import Any
 
 from core.scenarios import Scenario, make_scenario
 
-CAPACITY = 32
+CAPACITY = 128
+"""Enough for the studies a sweep has in flight to stay warm (~2.4 MB each without meshes)."""
 
 _cache: OrderedDict[str, Scenario] = OrderedDict()
 
