@@ -26,9 +26,9 @@ def decompose(f_support: np.ndarray, error: np.ndarray) -> tuple[float, np.ndarr
     return float(parallel @ f_support), parallel
 
 
-def helping_part(f_support: np.ndarray, error: np.ndarray) -> np.ndarray:
-    """The term eq. 6 adds to Hdot*: alpha H~par if alpha <= 0 (along the motion), else 0."""
-    alpha, parallel = decompose(f_support, error)
+def helping_part(alpha: float, parallel: np.ndarray) -> np.ndarray:
+    """The term eq. 6 adds to Hdot*, from decompose()'s (alpha, H~par): alpha H~par if
+    alpha <= 0 (along the motion), else 0."""
     return alpha * parallel if alpha <= 0.0 else np.zeros_like(parallel)
 
 
@@ -54,10 +54,10 @@ class CentroidalServo:
         np.copyto(error, momentum)
         error[:3] -= m * xd_d
         integral[:3] = m * (com - x_d)
-        self.alpha, _ = decompose(f_support, error)
+        self.alpha, parallel = decompose(f_support, error)
         self.lyapunov = 0.5 * (error @ error + self.kp * integral @ integral)
         nominal = -self._kd * error - self.kp * integral
         nominal[:3] += m * xdd_d
-        if not self.exploit_support:
-            return nominal
-        return nominal + helping_part(f_support, self.error)
+        if self.exploit_support:
+            nominal += helping_part(self.alpha, parallel)
+        return nominal

@@ -15,23 +15,19 @@ and warm-started from the previous solution.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
-import proxsuite
 
 from core.control.contacts import Contact, split_forces
 from core.control.kinematics import Kinematics
+from core.control.limits import JointAccelerationBounds
+from core.control.qp import DenseQP
 from core.control.tasks import Task
 from core.robot.model import RobotModel
 
 INF = 1e20
 REG_QDD, REG_FORCE = 1e-7, 1e-9
-LIMIT_HORIZON = 0.05
-"""Look-ahead (s) over which joint position and velocity limits bound the acceleration."""
-SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-InitialGuess = proxsuite.proxqp.InitialGuess
 
 
 @dataclass
@@ -58,7 +54,7 @@ class WholeBodyController:
         self.kin = Kinematics(robot)
         self.eps_abs, self.max_iter = eps_abs, max_iter
         self._stack_tasks()
-        self._bounds_constants()
+        self._bounds = JointAccelerationBounds(robot)
         self._tau = np.zeros(robot.nj)
         self._layout: tuple[bool, ...] | None = None
         self.last_tau = np.zeros(robot.nj)
@@ -94,16 +90,6 @@ class WholeBodyController:
             start += task.dim
         self._w_dense = np.repeat([t.weight for t in dense], [t.dim for t in dense])[:, None]
         self._err_dense, self._xd_dense = self._err[:n_dense], self._X[1, :n_dense]
-
-    def _bounds_constants(self) -> None:
-        """qdd bounds from limits over T = LIMIT_HORIZON, as affine maps of (q, v), lower and
-        upper stacked: position 2 (q_lim - q - v T) / T^2, velocity (+-v_max - v) / T."""
-        robot, T = self.robot, LIMIT_HORIZON
-        self._c_q, self._c_v = -2 / T**2, -2 / T
-        self._position_limits = np.vstack([robot.lower, robot.upper]) * 2 / T**2
-        self._velocity_limits = np.vstack([-robot.velocity_limit, robot.velocity_limit]) / T
-        self._P, self._V = np.zeros((2, robot.nj)), np.zeros((2, robot.nj))
-        self._a, self._b = np.zeros(robot.nj), np.zeros(robot.nj)
 
     def _allocate(self) -> None:
         """(Re)allocate the QP for the current active contact set, and the views a tick fills."""
@@ -145,11 +131,8 @@ class WholeBodyController:
         self._l_qdd, self._u_qdd = self.l_box[6:nv], self.u_box[6:nv]
         self._qp_args = (self.H, self.g, self.A, self.b, self.C, self.l, self.u, self.l_box,
                          self.u_box)
-        self.qp = proxsuite.proxqp.dense.QP(n, self.A.shape[0], self.C.shape[0], True)
-        self.qp.settings.eps_abs = self.eps_abs
-        self.qp.settings.max_iter = self.max_iter
-        self.qp.settings.verbose = False
-        self._initialised = False
+        self.qp = DenseQP(n, self.A.shape[0], self.C.shape[0], True, self.eps_abs,
+                          self.max_iter)  # fmt: skip
         self._layout = tuple(c.active for c in self.contacts)
         self._tau_max = robot.effort_limit
         self._neg_tau_max = -robot.effort_limit
@@ -195,7 +178,7 @@ class WholeBodyController:
         np.negative(h[:6], out=self._b_h)
         np.subtract(self._neg_tau_max, h_j, out=self._l_tau)
         np.subtract(self._tau_max, h_j, out=self._u_tau)
-        self._acceleration_bounds(kin.q[7:], kin.v[6:])
+        self._bounds.write(kin.q[7:], kin.v[6:], self._l_qdd, self._u_qdd)
 
     def _task_costs(self, v: np.ndarray) -> None:
         """H_qq = J_d^T W J_d + diag, g_q = J_d^T W e (+ w e on selections), with the negated
@@ -218,40 +201,11 @@ class WholeBodyController:
         for selection, weight, e, _ in self._selections:
             self._g_q[selection] += weight * e
 
-    def _acceleration_bounds(self, qj: np.ndarray, vj: np.ndarray) -> None:
-        """qdd bounds keeping q and qd within limits over LIMIT_HORIZON (never empty)."""
-        lo, hi, a, b, P, V = self._l_qdd, self._u_qdd, self._a, self._b, self._P, self._V
-        np.multiply(qj, self._c_q, out=a)
-        np.multiply(vj, self._c_v, out=b)
-        a += b
-        np.add(self._position_limits, a, out=P)
-        np.multiply(vj, -1 / LIMIT_HORIZON, out=b)
-        np.add(self._velocity_limits, b, out=V)
-        np.maximum(P[0], V[0], out=lo)
-        np.minimum(P[1], V[1], out=hi)
-        # Past a limit the two bounds cross: keep them ordered.
-        np.minimum(lo, hi, out=a)
-        np.maximum(lo, hi, out=hi)
-        np.copyto(lo, a)
-
     def solve(self) -> Command:
         """Solve the QP built for this tick and rebuild the torques."""
-        qp, args = self.qp, self._qp_args
-        if self._initialised:
-            qp.update(*args)
-        else:
-            qp.settings.initial_guess = InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
-            qp.init(*args)
-        qp.solve()
-        if not self._initialised:
-            # Only once there is a result: ProxSuite 0.8 crashes warm-starting from none.
-            qp.settings.initial_guess = InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            self._initialised = True
-        results = qp.results
-        x = results.x
-        if results.info.status != SOLVED or not math.isfinite(x.sum()):
+        x = self.qp.solve(*self._qp_args)
+        if x is None:
             self.failures += 1
-            self._initialised = False  # cold start next tick
             return Command(self.last_tau.copy(), False, np.zeros(self.robot.nv),
                            np.zeros(self._nf))
         tau = self._tau
@@ -261,7 +215,7 @@ class WholeBodyController:
         np.maximum(tau, self._neg_tau_max, out=tau)
         np.copyto(self.last_tau, tau)
         nv = self.robot.nv
-        return Command(tau.copy(), True, x[:nv].copy(), x[nv:].copy())
+        return Command(tau.copy(), True, x[:nv], x[nv:])
 
     def force_map(self) -> np.ndarray:
         """F (nv x nf): generalised force per unit point force of the active contacts, as

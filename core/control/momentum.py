@@ -33,17 +33,17 @@ it acts on a limb, are not modelled.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
-import proxsuite
 
 from core.control.centroidal import CentroidalServo
 from core.control.contacts import Contact, split_forces
-from core.control.controller import INF, LIMIT_HORIZON, REG_QDD, SOLVED, Command, InitialGuess
+from core.control.controller import INF, REG_QDD, Command
 from core.control.kinematics import Kinematics
+from core.control.limits import JointAccelerationBounds
+from core.control.qp import DenseQP
 from core.control.tasks import CoMTask, PostureTask, Task
 from core.robot.model import RobotModel
 
@@ -71,6 +71,7 @@ class MomentumController:
         self._point_reg = eps_force * np.array([tangential, tangential, 1.0])
         self._solver_settings = (eps_abs, max_iter)
         self._gravity = robot.mass * np.r_[robot.model.gravity.linear, np.zeros(3)]
+        self._bounds = JointAccelerationBounds(robot)
         self._layout: tuple[bool, ...] | None = None
         self.last_tau = np.zeros(robot.nj)
         self.f_star = np.zeros(0)
@@ -118,8 +119,8 @@ class MomentumController:
         self._qp2_args = (self._H2, self._g2, self._A2, self._b2, self._C2, self._l2, self._u2,
                           self._box_lo, self._box_hi)
         settings = self._solver_settings
-        self._qp1 = _DenseQP(nf, 0, len(D), False, *settings)
-        self._qp2 = _DenseQP(n, len(self._b2), len(self._l2), True, *settings)
+        self._qp1 = DenseQP(nf, 0, len(D), False, *settings)
+        self._qp2 = DenseQP(n, len(self._b2), len(self._l2), True, *settings)
         self._layout = tuple(c.active for c in self.contacts)
 
     # Tick ------------------------------------------------------------------------------------
@@ -196,7 +197,7 @@ class MomentumController:
         h_j, tau_max = h[6:], robot.effort_limit
         self._l2[:robot.nj] = -tau_max - h_j
         self._u2[:robot.nj] = tau_max - h_j
-        self._box_lo[6:nv], self._box_hi[6:nv] = joint_acceleration_bounds(robot, qj, vj)
+        self._bounds.write(qj, vj, self._box_lo[6:nv], self._box_hi[6:nv])
         return self._qp2.solve(*self._qp2_args)
 
     def force_map(self) -> np.ndarray:
@@ -208,42 +209,6 @@ class MomentumController:
     def contact_forces(self, forces: np.ndarray) -> dict[str, np.ndarray]:
         """Split a solution's force vector into world-frame point forces per active contact."""
         return split_forces(self.kin, self._active, forces)
-
-
-def joint_acceleration_bounds(robot: RobotModel, qj: np.ndarray, vj: np.ndarray,
-                              horizon: float = LIMIT_HORIZON) -> tuple[np.ndarray, np.ndarray]:
-    """qdd bounds keeping q and qd in their limits over T = horizon (as the weighted QP's):
-    position 2 (q_lim - q - qd T) / T^2, velocity (+-qd_max - qd) / T; never crossed."""
-    T = horizon
-    lo = np.maximum(2 * (robot.lower - qj - vj * T) / T**2, (-robot.velocity_limit - vj) / T)
-    hi = np.minimum(2 * (robot.upper - qj - vj * T) / T**2, (robot.velocity_limit - vj) / T)
-    return np.minimum(lo, hi), np.maximum(lo, hi)
-
-
-class _DenseQP:
-    """A ProxSuite dense QP of fixed size, warm-started from its previous solution."""
-
-    def __init__(self, n: int, n_eq: int, n_in: int, box: bool, eps_abs: float, max_iter: int):
-        self.qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in, box)
-        self.qp.settings.eps_abs = eps_abs
-        self.qp.settings.max_iter = max_iter
-        self.qp.settings.verbose = False
-        self._initialised = False
-
-    def solve(self, *args) -> np.ndarray | None:
-        """The solution, or None when ProxSuite did not solve (then cold-started next time)."""
-        qp = self.qp
-        if self._initialised:
-            qp.update(*args)
-        else:
-            qp.settings.initial_guess = InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
-            qp.init(*args)
-        qp.solve()
-        # Warm start only once there is a result: ProxSuite 0.8 crashes warm-starting from none.
-        qp.settings.initial_guess = InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-        x = qp.results.x
-        self._initialised = qp.results.info.status == SOLVED and math.isfinite(x.sum())
-        return x.copy() if self._initialised else None
 
 
 def _one(tasks: list[Task], kind: type[Task]) -> Task:

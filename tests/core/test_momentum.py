@@ -31,15 +31,15 @@ def test_decomposition_on_known_vectors():
     assert parallel == pytest.approx([0.6, 0.8, 0, 0, 0, 0])  # eq. 5b
     perpendicular = f_support - alpha * parallel  # beta H~perp of eq. 5a
     assert perpendicular @ error == pytest.approx(0.0, abs=1e-12)
-    assert np.all(helping_part(f_support, error) == 0.0)  # alpha > 0: nothing kept
+    assert np.all(helping_part(*decompose(f_support, error)) == 0.0)  # alpha > 0: nothing kept
 
     against_error = -f_support[:3].sum() * np.ones(6)  # f_support . H~ < 0: along the motion
     alpha, parallel = decompose(f_support, against_error)
     assert alpha < 0
-    assert helping_part(f_support, against_error) == pytest.approx(alpha * parallel)
+    assert helping_part(*decompose(f_support, against_error)) == pytest.approx(alpha * parallel)
 
     assert decompose(f_support, np.zeros(6))[0] == 0.0
-    assert np.all(helping_part(f_support, np.zeros(6)) == 0.0)
+    assert np.all(helping_part(*decompose(f_support, np.zeros(6))) == 0.0)
 
 
 def test_servo_rate_is_eq_6_and_v_is_eq_4():
