@@ -13,6 +13,7 @@ import logging
 import os
 import socket
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,7 +51,7 @@ class Job:
     theta: list[float]
 
 
-def simulate(job: Job, should_stop=None) -> RolloutResult | None:
+def simulate(job: Job, should_stop: Callable[[], bool] | None = None) -> RolloutResult | None:
     """Run the scenario; any exception becomes a failed result carrying its message. None
     when `should_stop` aborted it: there is no result, the rollout's new attempt gives one."""
     started = time.perf_counter()
