@@ -7,8 +7,10 @@ every later j_c reaches the solver as min(j_c / j_c', cost_cap), failures as cos
 
 Stop rule (eq. 14) for batches: when a batch completes, the solver is asked for the next one;
 if any of its candidates lies within psi of theta_best, the study has converged and that batch
-is not evaluated. With BO's batch of one this is eq. 14 applied to theta_new. Otherwise the
-study stops when the budget (evaluation count, the original included) is spent.
+is not evaluated. With BO's batch of one this is eq. 14 applied to theta_new. A solver that
+``stops_when_best_settles`` (CMA-ES) also stops, as the original's CMA-ES did "when the best
+point no longer moves", once a whole generation leaves theta_best within psi of where it was.
+Otherwise the study stops when the budget (evaluation count, the original included) is spent.
 """
 
 from __future__ import annotations
@@ -57,7 +59,10 @@ class TCOStudy:
         psi: float = 0.01,
         budget: int | None = None,
         cost_cap: float = 2.0,
+        settled_stop: bool | None = None,
     ) -> None:
+        """``settled_stop`` (default: the solver's ``stops_when_best_settles``) turns the
+        settled-best rule on or off."""
         self.solver = solver
         self.theta0 = _read_only(np.array(theta0, dtype=float))
         if self.theta0.shape != solver.lower.shape or not (
@@ -77,6 +82,8 @@ class TCOStudy:
             raise ValueError(f"cost_cap must be >= 1 (a failure must not beat the original), "
                              f"got {cost_cap}")
         self.psi, self.budget, self.cost_cap = float(psi), int(budget), float(cost_cap)
+        self.settled_stop = solver.stops_when_best_settles if settled_stop is None \
+            else bool(settled_stop)
         self.reference: float | None = None
         self.state = RUNNING
         self.reason: str | None = None
@@ -141,8 +148,7 @@ class TCOStudy:
     @property
     def best(self) -> Evaluation | None:
         """The successful evaluation of lowest cost (the earliest among equals)."""
-        ok = [e for e in self.history if e.j_c is not None]
-        return min(ok, key=lambda e: e.cost) if ok else None
+        return _lowest(self.history)
 
     @property
     def best_index(self) -> int | None:
@@ -198,12 +204,20 @@ class TCOStudy:
     def _complete_batch(self) -> None:
         """Tell the solver the finished batch, then stop or prepare the next one (eq. 14)."""
         done = [self._evaluations[c.index] for c in self._batch]
+        indices = {e.index for e in done}
+        before = _lowest(e for e in self.history if e.index not in indices)
         if self._whole_batch or (done[0].index == 0 and self.solver.learns_from_any_point):
             self.solver.tell([e.theta for e in done], [e.cost for e in done])
         left = self.budget - self.n_evaluations
         if left <= 0:
             self._finish(BUDGET, f"budget of {self.budget} evaluations spent")
             return
+        if self.settled_stop and self._whole_batch and before is not None:
+            moved = float(np.linalg.norm(self.best_theta - before.theta))
+            if moved <= self.psi:
+                self._finish(CONVERGED, f"a generation moved theta_best by {moved:.4g} m <= psi "
+                             f"= {self.psi:g} m after {self.n_evaluations} evaluations")
+                return
         asked = self.solver.ask()
         batch = asked[:left]
         gaps = [float(np.linalg.norm(theta - self.best_theta)) for theta in batch]
@@ -218,6 +232,12 @@ class TCOStudy:
     def _finish(self, state: str, reason: str) -> None:
         self.state, self.reason = state, reason
         self._next = None
+
+
+def _lowest(evaluations: Iterable[Evaluation]) -> Evaluation | None:
+    """The successful evaluation of lowest cost (the earliest among equals), if any."""
+    ok = [e for e in evaluations if e.j_c is not None]
+    return min(ok, key=lambda e: e.cost) if ok else None
 
 
 def _read_only(theta: np.ndarray) -> np.ndarray:

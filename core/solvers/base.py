@@ -19,6 +19,10 @@ class Solver(ABC):
     learns_from_any_point: bool = True
     """Whether ``tell`` accepts points it did not ask for, such as the original waypoint."""
 
+    stops_when_best_settles: bool = False
+    """Whether a study also stops when one of its whole batches (a generation) leaves the best
+    point within psi of where it was: the original's stop rule for CMA-ES."""
+
     def __init__(self, lower: np.ndarray, upper: np.ndarray, x0: np.ndarray, seed: int) -> None:
         self.lower, self.upper, self.x0 = check_box(lower, upper, x0)
         self.seed = int(seed)

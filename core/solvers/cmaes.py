@@ -24,6 +24,7 @@ class CMAES(Solver):
     """
 
     learns_from_any_point = False
+    stops_when_best_settles = True
 
     def __init__(
         self,

@@ -31,13 +31,14 @@ def drive(s: TCOStudy, batches: int, order=lambda batch: batch) -> None:
             s.tell(candidate.index, bowl(candidate.theta))
 
 
-@pytest.mark.parametrize("name", ["bo", "cmaes"])
-def test_study_converges_on_a_bowl(name):
+@pytest.mark.parametrize(("name", "near"), [("bo", 0.03), ("cmaes", 0.05)])
+def test_study_converges_on_a_bowl(name, near):
+    """CMA-ES stops once a generation leaves its best in place, a little short of the optimum."""
     s = study(name)
     result = run_study(s, evaluate)
     assert result.state == "converged", result.reason
     assert result.best_relative_cost < 0.6
-    assert np.linalg.norm(result.best_theta - OPTIMUM) < 0.03
+    assert np.linalg.norm(result.best_theta - OPTIMUM) < near
     assert s.n_evaluations <= s.budget
     assert result.reference == pytest.approx(bowl(THETA0))
     assert result.original_payload == {"theta": THETA0.tolist()}
@@ -67,6 +68,34 @@ def test_bo_learns_the_original_and_cmaes_does_not():
     cma.tell(0, bowl(THETA0))
     fresh = make_solver("cmaes", LOWER, UPPER, THETA0, seed=4)
     np.testing.assert_array_equal([c.theta for c in cma.ask()], fresh.ask())
+
+
+def test_cmaes_stops_when_a_generation_leaves_the_best_where_it_was():
+    s = study("cmaes")
+    s.ask()
+    s.tell(0, 2.0)
+    first = s.ask()
+    for k, candidate in enumerate(first):
+        s.tell(candidate.index, 1.0 if k == 3 else 3.0)  # the best moves to candidate 3
+    assert not s.done and s.best_index == first[3].index
+    for candidate in s.ask():
+        s.tell(candidate.index, 1.5)  # no better: the best stays where it was
+    assert s.state == "converged" and s.n_evaluations == 15
+    assert s.reason == ("a generation moved theta_best by 0 m <= psi = 0.01 m after 15 "
+                        "evaluations")
+    assert s.ask() == []
+
+
+def test_the_settled_best_rule_can_be_turned_off_and_bo_does_not_use_it():
+    s = study("cmaes", settled_stop=False)
+    s.ask()
+    s.tell(0, 2.0)
+    for k, candidate in enumerate(s.ask()):
+        s.tell(candidate.index, 1.0 if k == 3 else 3.0)
+    for candidate in s.ask():
+        s.tell(candidate.index, 1.5)
+    assert not s.done and len(s.ask()) == 7
+    assert study("bo").settled_stop is False and study("cmaes").settled_stop is True
 
 
 def test_relative_cost_is_capped_and_failures_get_the_penalty():
@@ -99,7 +128,8 @@ def test_failing_rollouts_and_exceptions_are_penalised_in_run_study():
         return evaluate(theta)
 
     records = []
-    result = run_study(study("cmaes", budget=30, psi=1e-9), flaky, records.append)
+    s = study("cmaes", budget=30, psi=1e-9, settled_stop=False)
+    result = run_study(s, flaky, records.append)
     assert [r.index for r in records] == list(range(30))
     raised = [r for r in records if r.error is not None]
     assert {r.error for r in raised} == {
@@ -155,7 +185,7 @@ def test_a_non_positive_original_cost_ends_the_study_failed():
 ])
 def test_budget_is_never_exceeded(name, budget, sizes):
     options = {"batch_size": 2} if sizes[1:2] == [2] else {}
-    s = study(name, budget=budget, psi=1e-9, options=options)
+    s = study(name, budget=budget, psi=1e-9, settled_stop=False, options=options)
     asked = []
     while batch := s.ask():
         asked.append(len(batch))
@@ -224,10 +254,11 @@ def test_rebuilt_study_continues_like_the_live_one(name, told, options):
 
 
 def test_rebuilt_finished_studies_keep_their_state():
-    for s in (study("cmaes", seed=1), study("cmaes", budget=9, psi=1e-9)):
+    for s in (study("cmaes", seed=1), study("cmaes", budget=9, psi=1e-9, settled_stop=False)):
         run_study(s, evaluate)
         rebuilt = TCOStudy.rebuild(s.solver.__class__(LOWER, UPPER, THETA0, s.solver.seed),
-                                   THETA0, s.history, budget=s.budget, psi=s.psi)
+                                   THETA0, s.history, budget=s.budget, psi=s.psi,
+                                   settled_stop=s.settled_stop)
         assert (rebuilt.state, rebuilt.reason, rebuilt.best_index) == (s.state, s.reason,
                                                                         s.best_index)
     failed = study("cmaes")
