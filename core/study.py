@@ -9,7 +9,9 @@ Stop rule (eq. 14) for batches: when a batch completes, the solver is asked for 
 if any of its candidates lies within psi of theta_best, the study has converged and that batch
 is not evaluated. With BO's batch of one this is eq. 14 applied to theta_new. A solver that
 ``stops_when_best_settles`` (CMA-ES) also stops, as the original's CMA-ES did "when the best
-point no longer moves", once a whole generation leaves theta_best within psi of where it was.
+point no longer moves", once a whole generation leaves theta_best within psi of where it was,
+provided theta_best has left the original: a generation that finds nothing better than the
+original (in sit-to-stand, seven falls) is no sign of convergence.
 Otherwise the study stops when the budget (evaluation count, the original included) is spent.
 """
 
@@ -212,7 +214,7 @@ class TCOStudy:
         if left <= 0:
             self._finish(BUDGET, f"budget of {self.budget} evaluations spent")
             return
-        if self.settled_stop and self._whole_batch and before is not None:
+        if self.settled_stop and self._whole_batch and before is not None and before.index:
             moved = float(np.linalg.norm(self.best_theta - before.theta))
             if moved <= self.psi:
                 self._finish(CONVERGED, f"a generation moved theta_best by {moved:.4g} m <= psi "

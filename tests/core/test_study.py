@@ -86,6 +86,15 @@ def test_cmaes_stops_when_a_generation_leaves_the_best_where_it_was():
     assert s.ask() == []
 
 
+def test_cmaes_goes_on_while_nothing_beats_the_original():
+    s = study("cmaes")
+    s.ask()
+    s.tell(0, 2.0)
+    for candidate in s.ask():
+        s.tell(candidate.index, 3.0)  # a generation of falls: the best is still the original
+    assert not s.done and s.best_index == 0 and len(s.ask()) == 7
+
+
 def test_the_settled_best_rule_can_be_turned_off_and_bo_does_not_use_it():
     s = study("cmaes", settled_stop=False)
     s.ask()
