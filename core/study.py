@@ -214,7 +214,7 @@ class TCOStudy:
         if left <= 0:
             self._finish(BUDGET, f"budget of {self.budget} evaluations spent")
             return
-        if self.settled_stop and self._whole_batch and before is not None and before.index:
+        if self.settled_stop and self._whole_batch and before is not None and before.index != 0:
             moved = float(np.linalg.norm(self.best_theta - before.theta))
             if moved <= self.psi:
                 self._finish(CONVERGED, f"a generation moved theta_best by {moved:.4g} m <= psi "

@@ -21,7 +21,8 @@ class Solver(ABC):
 
     stops_when_best_settles: bool = False
     """Whether a study also stops when one of its whole batches (a generation) leaves the best
-    point within psi of where it was: the original's stop rule for CMA-ES."""
+    point within psi of where it was (once the best is no longer the original): the original
+    code's stop rule for CMA-ES."""
 
     def __init__(self, lower: np.ndarray, upper: np.ndarray, x0: np.ndarray, seed: int) -> None:
         self.lower, self.upper, self.x0 = check_box(lower, upper, x0)
