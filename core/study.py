@@ -206,23 +206,25 @@ class TCOStudy:
     def _complete_batch(self) -> None:
         """Tell the solver the finished batch, then stop or prepare the next one (eq. 14)."""
         done = [self._evaluations[c.index] for c in self._batch]
-        indices = {e.index for e in done}
-        before = _lowest(e for e in self.history if e.index not in indices)
         if self._whole_batch or (done[0].index == 0 and self.solver.learns_from_any_point):
             self.solver.tell([e.theta for e in done], [e.cost for e in done])
         left = self.budget - self.n_evaluations
         if left <= 0:
             self._finish(BUDGET, f"budget of {self.budget} evaluations spent")
             return
-        if self.settled_stop and self._whole_batch and before is not None and before.index != 0:
-            moved = float(np.linalg.norm(self.best_theta - before.theta))
+        best = self.best_theta
+        if self.settled_stop and self._whole_batch:
+            # Batches run one after another: every earlier evaluation has a lower index.
+            before = _lowest(e for e in self.history if e.index < done[0].index)
+            left_original = before is not None and before.index != 0
+            moved = float(np.linalg.norm(best - before.theta)) if left_original else np.inf
             if moved <= self.psi:
                 self._finish(CONVERGED, f"a generation moved theta_best by {moved:.4g} m <= psi "
                              f"= {self.psi:g} m after {self.n_evaluations} evaluations")
                 return
         asked = self.solver.ask()
         batch = asked[:left]
-        gaps = [float(np.linalg.norm(theta - self.best_theta)) for theta in batch]
+        gaps = [float(np.linalg.norm(theta - best)) for theta in batch]
         if min(gaps) <= self.psi:
             self._finish(CONVERGED, f"||theta_new - theta_best|| = {min(gaps):.4g} m <= psi = "
                          f"{self.psi:g} m after {self.n_evaluations} evaluations")
