@@ -12,7 +12,7 @@ import warnings
 from collections.abc import Sequence
 
 import numpy as np
-from skopt import Optimizer
+from skopt import Optimizer, Space
 from threadpoolctl import ThreadpoolController
 
 from core.solvers.base import Solver
@@ -59,6 +59,10 @@ class BayesianOptimization(Solver):
         self.acquisition = acquisition
         self.n_initial_points = n_initial_points
         self._batch_size = batch_size
+        # Built once: skopt rebuilds dimensions given as bounds 3 times per Optimizer (scipy
+        # frozen distributions, ~10% of an ask) and takes Dimension objects as they are.
+        self._dimensions = Space(list(zip(self.lower.tolist(), self.upper.tolist(),
+                                          strict=True))).dimensions
         self._x: list[list[float]] = []
         self._y: list[float] = []
 
@@ -75,7 +79,7 @@ class BayesianOptimization(Solver):
         if n < 1:
             raise ValueError(f"n must be >= 1, got {n}")
         optimizer = Optimizer(
-            list(zip(self.lower.tolist(), self.upper.tolist(), strict=True)),
+            self._dimensions,
             base_estimator="GP",
             n_initial_points=self.n_initial_points,
             acq_func=self.acquisition,
