@@ -3,8 +3,9 @@
 A balancing-and-reaching rollout (the reaching scenario towards a target near the hand, then
 holding it) runs its controller at `rate` on 1 kHz physics; every control tick times the model
 update, the QP build, the QP solve and the physics steps that follow it. The real-time factor
-is given twice: for this loop, and for the default reaching rollout (`Scenario.run` at the
-default control rate, which also records and checks for falls), the figure the sweeps live by.
+is given for this loop (the Python controller, stage by stage) and for the default reaching
+rollout (`Scenario.run` at the default control rate, which also records and checks for falls),
+the figure the sweeps live by: in the compiled loop (core.native) and in the Python one.
 
 Run: .venv/bin/python -m bench.control_tick [--json]   (or `tcopt bench control`)
 """
@@ -39,12 +40,14 @@ def measure(seconds: float = 3.0, rate: int = 1000, repeats: int = 3) -> dict:
     runs = [_loop(scenario, seconds) for _ in range(repeats)]
     best = min(runs, key=lambda run: run["tick_us"]["median"])
     rollouts = rollout_rtfs()
+    python = rollout_rtfs(compiled=False)
     return best | {
         "control_rate": rate,
         "repeats": repeats,
         "tick_medians_us": [run["tick_us"]["median"] for run in runs],
         "rollout_rtf": max(rollouts),
         "rollout_rtf_median": float(np.median(rollouts)),
+        "python_rollout_rtf_median": float(np.median(python)),
     }
 
 
@@ -85,9 +88,11 @@ def _loop(scenario: Reaching, seconds: float) -> dict:
     }
 
 
-def rollout_rtfs(repeats: int = ROLLOUT_REPEATS) -> list[float]:
-    """Real-time factors of the default reaching rollout (after one warm-up run)."""
+def rollout_rtfs(repeats: int = ROLLOUT_REPEATS, compiled: bool = True) -> list[float]:
+    """Real-time factors of the default reaching rollout (after one warm-up run), in the
+    compiled loop (core.native, what the service runs) or the Python reference loop."""
     scenario = Reaching(TARGET)
+    scenario.compiled = compiled
     scenario.run(scenario.theta0)
     return [scenario.run(scenario.theta0).summary["rtf"] for _ in range(repeats)]
 
@@ -107,7 +112,8 @@ def report(result: dict) -> str:
                  f"{', '.join(f'{m:.0f}' for m in result['tick_medians_us'])} us")
     lines.append(f"real-time factor: {result['rtf']:.1f} (this loop), "
                  f"{result['rollout_rtf']:.1f} (default reaching rollout, best of "
-                 f"{ROLLOUT_REPEATS}; median {result['rollout_rtf_median']:.1f})")
+                 f"{ROLLOUT_REPEATS}; median {result['rollout_rtf_median']:.1f}; the Python "
+                 f"reference loop: median {result['python_rollout_rtf_median']:.1f})")
     return "\n".join(lines)
 
 

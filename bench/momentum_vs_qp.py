@@ -50,6 +50,7 @@ def traced_run(scenario: Standing, theta=MIDDLE) -> tuple[Rollout, dict[str, np.
     """One rollout and its per-tick trace: `compute` wall and thread CPU times (us), and for
     the momentum controller V of eq. 4 and alpha of eq. 5c."""
     ctrl = scenario.setup.controller
+    scenario.compiled = False  # the Python loop, whose ticks can be traced
     compute, rows = ctrl.compute, []
     momentum = isinstance(ctrl, MomentumController)
 

@@ -17,35 +17,36 @@ REPLAY_PERIOD = 0.04
 
 
 class Recorder:
+    """The samples of a rollout, one row per `period`: each cost task's position and reference,
+    the torques and q. `add` copies what it is given."""
+
     def __init__(self, task_names: list[str], period: float = SAMPLE_PERIOD):
         self.period = period
         self.task_names = task_names
         self.t: list[float] = []
-        self.x: dict[str, list] = {n: [] for n in task_names}
-        self.x_ref: dict[str, list] = {n: [] for n in task_names}
+        self.x: list[list[np.ndarray]] = [[] for _ in task_names]
+        self.x_ref: list[list[np.ndarray]] = [[] for _ in task_names]
         self.tau: list[np.ndarray] = []
         self.q: list[np.ndarray] = []
-        self.extra: dict[str, list] = {}
 
     def due(self, t: float) -> bool:
         return not self.t or t >= self.t[-1] + self.period - 1e-9
 
-    def add(self, t, positions: dict, references: dict, tau, q, **extra) -> None:
+    def add(self, t: float, positions, references, tau, q) -> None:
+        """Positions and references in the order of `task_names`."""
         self.t.append(t)
-        for name in self.task_names:
-            self.x[name].append(np.array(positions[name]))
-            self.x_ref[name].append(np.array(references[name]))
+        for x, x_ref, position, reference in zip(self.x, self.x_ref, positions, references,
+                                                  strict=True):
+            x.append(np.array(position))
+            x_ref.append(np.array(reference))
         self.tau.append(np.array(tau))
         self.q.append(np.array(q))
-        for key, value in extra.items():
-            self.extra.setdefault(key, []).append(np.array(value))
 
     def series(self) -> dict[str, np.ndarray]:
         out = {"t": np.array(self.t), "tau": np.array(self.tau), "q": np.array(self.q)}
-        for name in self.task_names:
-            out[f"{name}"] = np.array(self.x[name])
-            out[f"{name}_ref"] = np.array(self.x_ref[name])
-        out.update({k: np.array(v) for k, v in self.extra.items()})
+        for name, x, x_ref in zip(self.task_names, self.x, self.x_ref, strict=True):
+            out[name] = np.array(x)
+            out[f"{name}_ref"] = np.array(x_ref)
         return out
 
 

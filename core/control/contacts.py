@@ -37,14 +37,15 @@ class Contact:
         self.surface = surface
         self.active = True
         self.hold_gain = hold_gain
+        self.held_axes = tuple(held_axes)
         self._held = slice(None) if surface else list(held_axes)
         self.n_hold = 6 if surface else len(held_axes)
         self.n_force = 3 * len(self.points)
         # Minus the wrench at the frame origin from the point forces: -[f; p x f] per point.
-        self._neg_wrench_map = np.zeros((6, self.n_force))
+        self.neg_wrench_map = np.zeros((6, self.n_force))
         for k, p in enumerate(self.points):
-            self._neg_wrench_map[:3, 3 * k:3 * k + 3] = -np.eye(3)
-            self._neg_wrench_map[3:, 3 * k:3 * k + 3] = -_skew(p)
+            self.neg_wrench_map[:3, 3 * k:3 * k + 3] = -np.eye(3)
+            self.neg_wrench_map[3:, 3 * k:3 * k + 3] = -_skew(p)
         self.friction_rows = _friction_rows(len(self.points), mu - margin, faces)
 
     def fill(self, kin: Kinematics, J: np.ndarray, drift: np.ndarray, base_forces: np.ndarray,
@@ -57,8 +58,8 @@ class Contact:
             jac = kin.jacobian(self.frame_id, LOCAL)
             J[:] = jac
             drift[:] = kin.drift(self.frame_id, LOCAL).vector
-            np.matmul(jac[:, :6].T, self._neg_wrench_map, out=base_forces)
-            np.matmul(jac[:, 6:].T, self._neg_wrench_map, out=joint_forces)
+            np.matmul(jac[:, :6].T, self.neg_wrench_map, out=base_forces)
+            np.matmul(jac[:, 6:].T, self.neg_wrench_map, out=joint_forces)
         else:
             jac = kin.jacobian(self.frame_id, WORLD_ALIGNED)[:3]
             held = self._held

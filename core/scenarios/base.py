@@ -36,8 +36,25 @@ CONTROLLERS = ("weighted_qp", "momentum")
 """The weighted QP (`WholeBodyController`) or the seed's two-stage `MomentumController`."""
 
 
+STOP_CHECK_PERIOD = 0.5
+"""Simulated time (s) between two calls of `should_stop` in the compiled loop (~40 ms)."""
+
+
 class RolloutAborted(Exception):
     """`Scenario.run` was told to stop: its caller no longer wants the result."""
+
+
+@dataclass
+class LoopRun:
+    """What a rollout's loop hands back: the recorded series and how it ended."""
+
+    series: dict[str, np.ndarray]
+    fell: bool
+    fall_time: float | None
+    error: str | None
+    stop: str
+    ticks: int
+    qp_failures: int
 
 
 @dataclass
@@ -54,6 +71,9 @@ class Setup:
 class Scenario:
     name = "scenario"
     cost_tasks: tuple[str, ...] = ()
+    compiled = True
+    """Run weighted-QP rollouts in the compiled loop (core.native); False runs the Python
+    reference loop (the momentum controller always does)."""
     visual = True
     """Keep the robot's meshes in the MuJoCo scene, for rendering. Set it to False before the
     first rollout to simulate without them (the same physics, ~50 MB less per scenario)."""
@@ -66,6 +86,7 @@ class Scenario:
         self.control_rate = control_rate
         self.controller = controller
         self._setup: Setup | None = None
+        self._compiled_rollout = None
 
     # To be given by subclasses ----------------------------------------------------------------
     lower: np.ndarray
@@ -94,18 +115,35 @@ class Scenario:
         return 2.5 * max(tr.duration for tr in trajectories.values())
 
     def on_tick(self, t: float, setup: Setup) -> None:
-        """Events at time t (contacts switched, forces applied)."""
+        """Events at time t (contacts switched, forces applied). It may act only at the
+        instants `events` lists: the compiled loop calls it there (and at t = 0) alone."""
+
+    def finish_rule(self) -> tuple[str, np.ndarray, float] | None:
+        """Success (the rollout stops early): task `name` within `radius` of `point`."""
+        return None
+
+    def watches_com(self, t: float) -> bool:
+        """Whether a CoM far from its reference counts as a fall at time t (it may change only
+        at the instants `events` lists)."""
+        return True
 
     def finished(self, t: float, setup: Setup, trajectories) -> bool:
-        """Success reached: the rollout stops early."""
-        return False
+        rule = self.finish_rule()
+        if rule is None:
+            return False
+        name, point, radius = rule
+        error = setup.tasks[name].position(setup.controller.kin) - point
+        return error @ error <= radius**2
 
     def balance_lost(self, t: float, setup: Setup) -> bool:
-        """Fallen: the CoM far from its reference, or a body that may not touch does."""
-        com = setup.tasks["com"]
-        if np.linalg.norm(com.position(setup.controller.kin) - com.ref_pos) > FALL_COM_ERROR:
-            return True
-        return bool(setup.sim.contact_bodies() - setup.allowed_contacts)
+        """Fallen: the CoM far from its reference (when watched), or a body that may not touch
+        the environment does."""
+        if self.watches_com(t):
+            com = setup.tasks["com"]
+            error = com.position(setup.controller.kin) - com.ref_pos
+            if error @ error > FALL_COM_ERROR**2:
+                return True
+        return setup.sim.touches_outside(setup.allowed_contacts)
 
     def summarise(self, series: dict, setup: Setup, trajectories, fell: bool) -> dict:
         return {}
@@ -127,40 +165,77 @@ class Scenario:
         return theta
 
     def run(self, theta, should_stop: Callable[[], bool] | None = None) -> Rollout:
-        """Simulate theta's rollout; `should_stop`, asked every control tick, aborts it
-        (RolloutAborted), e.g. when a worker's lease on it was taken back."""
+        """Simulate theta's rollout; `should_stop`, asked every control tick (every
+        STOP_CHECK_PERIOD of simulated time in the compiled loop), aborts it (RolloutAborted),
+        e.g. when a worker's lease on it was taken back."""
         theta = self.check_theta(theta)
         setup = self.setup
         sim, ctrl, robot = setup.sim, setup.controller, setup.robot
         trajectories = self.trajectories(theta, setup)
         t_limit = self.time_limit(trajectories)
-        recorder = Recorder(list(self.cost_tasks))
-        steps = round(1.0 / (self.control_rate * TIMESTEP))
         sim.reset(setup.q0)
         self.reset_controller(setup)
+        started = time.perf_counter()
+        if self.compiled and isinstance(ctrl, WholeBodyController):
+            run = self._run_compiled(setup, trajectories, t_limit, should_stop)
+        else:
+            run = self._run_python(setup, trajectories, t_limit, should_stop)
+        wall = time.perf_counter() - started
+        series = run.series
+        goals = {name: trajectories[name].goal for name in self.cost_tasks}
+        durations = {name: trajectories[name].duration for name in self.cost_tasks}
+        cost = costs_from_series(series, goals, durations)
+        t_end = float(series["t"][-1]) if len(series["t"]) else 0.0
+        summary = {
+            "scenario": self.name,
+            "controller": self.controller,
+            "theta": theta.tolist(),
+            "fell": run.fell,
+            "fall_time": run.fall_time,
+            "t_end": t_end,
+            "t_limit": t_limit,
+            "qp_failures": run.qp_failures,
+            "control_ticks": run.ticks,
+            "control_rate": self.control_rate,
+            "wall_s": wall,
+            "rtf": t_end / wall if wall > 0 else math.inf,
+            "com_final": ctrl.kin.com().tolist(),
+            "stop_reason": run.stop,
+            "error": run.error,
+        }
+        summary |= self.summarise(series, setup, trajectories, run.fell)
+        failed = run.error is not None or cost is None
+        return Rollout(summary=summary, series=series, cost=cost, failed=failed,
+                       error=run.error, joint_names=robot.joint_names, events=self.events())
+
+    def _run_python(self, setup: Setup, trajectories, t_limit: float, should_stop) -> LoopRun:
+        """The reference loop, one Python iteration per control tick."""
+        sim, ctrl = setup.sim, setup.controller
+        recorder = Recorder(list(self.cost_tasks))
+        steps = round(1.0 / (self.control_rate * TIMESTEP))
         fell, fall_time, error, stop = False, None, None, "time limit"
         failure_streak = 0
-        started = time.perf_counter()
         ticks = 0
+        kin = ctrl.kin
+        followed = [(setup.tasks[name], traj) for name, traj in trajectories.items()]
+        recorded = [setup.tasks[name] for name in self.cost_tasks]
         while True:
             t = sim.time
             if should_stop is not None and should_stop():
                 raise RolloutAborted(f"stopped at t={t:.3f} s")
             q, v = sim.state()
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            if not math.isfinite(q.sum() + v.sum()):  # a NaN or an inf anywhere
                 error = stop = f"simulation diverged at t={t:.3f} s"
                 break
             self.on_tick(t, setup)
-            for name, traj in trajectories.items():
-                setup.tasks[name].set_reference(*traj.sample(t))
+            for task, traj in followed:
+                task.set_reference(*traj.sample(t))
             command = ctrl.compute(q, v)
             ticks += 1
             failure_streak = 0 if command.ok else failure_streak + 1
             if recorder.due(t):
-                kin = ctrl.kin
-                positions = {n: setup.tasks[n].position(kin) for n in self.cost_tasks}
-                references = {n: setup.tasks[n].ref_pos.copy() for n in self.cost_tasks}
-                recorder.add(t, positions, references, command.tau, q)
+                recorder.add(t, [task.position(kin) for task in recorded],
+                             [task.ref_pos for task in recorded], command.tau, q)
             if self.finished(t, setup, trajectories):
                 stop = "success"
                 break
@@ -175,33 +250,45 @@ class Scenario:
             if t >= t_limit:
                 break
             sim.step(command.tau, steps)
-        wall = time.perf_counter() - started
-        series = recorder.series()
-        goals = {name: trajectories[name].goal for name in self.cost_tasks}
-        durations = {name: trajectories[name].duration for name in self.cost_tasks}
-        cost = costs_from_series(series, goals, durations)
-        t_end = float(series["t"][-1]) if len(series["t"]) else 0.0
-        summary = {
-            "scenario": self.name,
-            "controller": self.controller,
-            "theta": theta.tolist(),
-            "fell": fell,
-            "fall_time": fall_time,
-            "t_end": t_end,
-            "t_limit": t_limit,
-            "qp_failures": ctrl.failures,
-            "control_ticks": ticks,
-            "control_rate": self.control_rate,
-            "wall_s": wall,
-            "rtf": t_end / wall if wall > 0 else math.inf,
-            "com_final": ctrl.kin.com().tolist(),
-            "stop_reason": stop,
-            "error": error,
-        }
-        summary |= self.summarise(series, setup, trajectories, fell)
-        failed = error is not None or cost is None
-        return Rollout(summary=summary, series=series, cost=cost, failed=failed,
-                       error=error, joint_names=robot.joint_names, events=self.events())
+        return LoopRun(recorder.series(), fell, fall_time, error, stop, ticks, ctrl.failures)
+
+    def _run_compiled(self, setup: Setup, trajectories, t_limit: float, should_stop) -> LoopRun:
+        """The same loop in C++ (core.native), handing back to Python at the instants `events`
+        lists (for `on_tick` and `watches_com`) and every STOP_CHECK_PERIOD (`should_stop`)."""
+        native = self._native(setup)
+        native.start(trajectories, self.cost_tasks, self.finish_rule(), "com", FALL_COM_ERROR,
+                     setup.allowed_contacts)
+        loop, sim = native.loop, setup.sim
+        loop.max_streak = MAX_QP_FAILURE_STREAK
+        events = sorted(self.events().values())
+        while True:
+            t = sim.time
+            if should_stop is not None and should_stop():
+                raise RolloutAborted(f"stopped at t={t:.3f} s")
+            self.on_tick(t, setup)
+            native.sync_contacts()
+            loop.check_com = self.watches_com(t)
+            pause = min([e for e in events if e > t] + [t + STOP_CHECK_PERIOD])
+            status = loop.run(pause, t_limit)
+            if status != "paused":
+                break
+        t = loop.time
+        error = {"diverged": f"simulation diverged at t={t:.3f} s",
+                 "qp failure": f"QP failed {MAX_QP_FAILURE_STREAK} ticks in a row at t={t:.3f} s",
+                 }.get(status)
+        if loop.ticks:  # the Python model at the last state, for the summary
+            setup.controller.kin.update(loop.last_q, loop.last_v)
+        fall_time = loop.fall_time if loop.fell else None
+        return LoopRun(native.series(self.cost_tasks), loop.fell, fall_time, error,
+                       error or status, loop.ticks, native.controller.failures)
+
+    def _native(self, setup: Setup):
+        if self._compiled_rollout is None:
+            from core.native import CompiledRollout
+
+            steps = round(1.0 / (self.control_rate * TIMESTEP))
+            self._compiled_rollout = CompiledRollout(setup, steps, setup.tasks)
+        return self._compiled_rollout
 
     def reset_controller(self, setup: Setup) -> None:
         setup.controller.reset()

@@ -8,6 +8,8 @@ trajectory duration. Bounds: the polygon of support of the two feet in x and y, 
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 import pinocchio as pin
 
@@ -24,7 +26,7 @@ from core.scenarios.icub import (
 )
 from core.sim.scene import SOLE_CORNERS
 from core.sim.simulator import Simulator
-from core.trajectory import plan
+from core.trajectory import Trajectory, plan
 
 ARMS = (-0.52, 0.52, 0.0, 0.785, 0.0, 0.0, 0.698)
 ATTAIN_RADIUS = 0.03
@@ -97,9 +99,14 @@ class Reaching(Scenario):
     def trajectories(self, theta, setup):
         return {
             "com": plan(np.vstack([self._start["com"], theta]), self.v_max, self.a_max),
-            "r_hand": plan(np.vstack([self._start["r_hand"], self.target]),
-                           self.v_max, self.a_max),
+            "r_hand": self.hand_line,
         }
+
+    @cached_property
+    def hand_line(self) -> Trajectory:
+        """The hand's line to the target (after `build`): it does not depend on theta, so it is
+        planned once and shared by every rollout."""
+        return plan(np.vstack([self._start["r_hand"], self.target]), self.v_max, self.a_max)
 
     def reset_controller(self, setup):
         super().reset_controller(setup)
@@ -110,8 +117,8 @@ class Reaching(Scenario):
         return float(np.linalg.norm(setup.tasks["r_hand"].position(setup.controller.kin)
                                     - self.target))
 
-    def finished(self, t, setup, trajectories):
-        return self.hand_error(setup) <= ATTAIN_RADIUS
+    def finish_rule(self):
+        return "r_hand", self.target, ATTAIN_RADIUS
 
     def summarise(self, series, setup, trajectories, fell):
         error = self.hand_error(setup)
@@ -167,8 +174,8 @@ class Balance(Reaching):
     def time_limit(self, trajectories):
         return self.duration
 
-    def finished(self, t, setup, trajectories):
-        return False
+    def finish_rule(self):
+        return None
 
     def summarise(self, series, setup, trajectories, fell):
         com = series["com"]

@@ -194,16 +194,13 @@ class Standing(Scenario):
             for contact in self._thighs:
                 contact.active = False
 
-    def balance_lost(self, t, setup):
+    def watches_com(self, t):
         """Seated, the CoM may lag its reference (the thighs are held); once they are released
         the robot must follow on its feet alone."""
-        if t < RELEASE_TIME:
-            return bool(setup.sim.contact_bodies() - setup.allowed_contacts)
-        return super().balance_lost(t, setup)
+        return t >= RELEASE_TIME
 
-    def finished(self, t, setup, trajectories):
-        com = setup.tasks["com"].position(setup.controller.kin)
-        return bool(np.linalg.norm(com - self.goal) <= STAND_RADIUS)
+    def finish_rule(self):
+        return "com", self.goal, STAND_RADIUS
 
     def summarise(self, series, setup, trajectories, fell):
         com = series["com"]

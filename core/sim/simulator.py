@@ -18,6 +18,7 @@ class Simulator:
         self.data = mujoco.MjData(self.model)
         self.state_map = StateMap(robot, self.model)
         self._body_names = [self.model.body(i).name for i in range(self.model.nbody)]
+        self._outside: dict[frozenset[str], np.ndarray] = {}
 
     @property
     def time(self) -> float:
@@ -58,6 +59,20 @@ class Simulator:
         geoms = self.data.contact.geom[: self.data.ncon].ravel()
         bodies = np.unique(self.model.geom_bodyid[geoms])
         return {self._body_names[b] for b in bodies if b != 0}
+
+    def outside_mask(self, bodies: frozenset[str]) -> np.ndarray:
+        """Per geom: whether it belongs to a robot body that is not in `bodies`."""
+        mask = self._outside.get(bodies)
+        if mask is None:
+            mask = self._outside[bodies] = np.array(
+                [b != 0 and self._body_names[b] not in bodies for b in self.model.geom_bodyid])
+        return mask
+
+    def touches_outside(self, bodies: frozenset[str]) -> bool:
+        """Whether a robot body not in `bodies` touches the environment now: what
+        `contact_bodies() - bodies` tells, through one lookup of the geom mask (every tick)."""
+        n = self.data.ncon
+        return n > 0 and bool(self.outside_mask(bodies)[self.data.contact.geom[:n]].any())
 
     def site_position(self, name: str) -> np.ndarray:
         return self.data.site(name).xpos.copy()

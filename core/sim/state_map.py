@@ -21,18 +21,17 @@ class StateMap:
         self.dof_index = np.array([j.dofadr[0] for j in joints])
         self.nq, self.nv = robot.nq, robot.nv
         self._rotation = np.zeros(9)
+        self._base_rotation = self._rotation.reshape(3, 3)
+        # Every entry of q and v gathered at once: the base position, the quaternion reordered
+        # to (x, y, z, w), the joints; the base velocity is then rotated into the base frame.
+        self.q_from_qpos = np.r_[0, 1, 2, 4, 5, 6, 3, self.qpos_index]
+        self.v_from_qvel = np.r_[0:6, self.dof_index]
 
     def to_pinocchio(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q = np.empty(self.nq)
-        v = np.empty(self.nv)
-        q[:3] = qpos[:3]
-        q[3:6] = qpos[4:7]
-        q[6] = qpos[3]
-        q[7:] = qpos[self.qpos_index]
+        q = qpos[self.q_from_qpos]
+        v = qvel[self.v_from_qvel]
         mujoco.mju_quat2Mat(self._rotation, qpos[3:7])
-        v[:3] = self._rotation.reshape(3, 3).T @ qvel[:3]
-        v[3:6] = qvel[3:6]
-        v[6:] = qvel[self.dof_index]
+        np.matmul(self._base_rotation.T, qvel[:3], out=v[:3])
         return q, v
 
     def to_mujoco(self, q: np.ndarray, v: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:

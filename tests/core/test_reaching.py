@@ -5,7 +5,7 @@ told to stop."""
 import numpy as np
 import pytest
 
-from core.scenarios.base import DEFAULT_CONTROL_RATE, RolloutAborted
+from core.scenarios.base import DEFAULT_CONTROL_RATE, STOP_CHECK_PERIOD, RolloutAborted
 from core.scenarios.reaching import ATTAIN_RADIUS, Balance, Reaching
 
 NEAR = (0.25, -0.22, 0.60)
@@ -59,14 +59,19 @@ def test_default_control_rate_ends_as_one_kilohertz(near_rollouts):
         assert gap.max() < 0.005, task
 
 
-def test_a_rollout_told_to_stop_raises_instead_of_returning_a_result():
+@pytest.mark.parametrize("compiled", [False, True], ids=["python", "compiled"])
+def test_a_rollout_told_to_stop_raises_instead_of_returning_a_result(compiled):
+    """The Python loop asks every control tick, the compiled one every STOP_CHECK_PERIOD."""
     scenario = Balance(2.0)
+    scenario.compiled = compiled
     asked = []
 
     def should_stop():
         asked.append(scenario.setup.sim.time)
-        return len(asked) > 5
+        return len(asked) > 3
 
-    with pytest.raises(RolloutAborted, match="stopped at t=0.050 s"):
+    with pytest.raises(RolloutAborted, match=r"stopped at t=\d"):
         scenario.run(scenario.theta0, should_stop)
+    period = 0.01 if not compiled else STOP_CHECK_PERIOD
+    assert np.diff(asked) == pytest.approx(period, abs=0.011)
     assert scenario.run(scenario.theta0, lambda: False).summary["t_end"] >= 2.0  # still usable

@@ -1,0 +1,77 @@
+"""The compiled rollout (core/native) against the Python reference loop: the same rollouts.
+
+Both run the same equations in another order of floating-point operations, so they agree to
+roundoff, as long as nothing chaotic (a fall with QP failures) amplifies it.
+"""
+
+import numpy as np
+import pytest
+
+from core.scenarios.reaching import Reaching
+from core.scenarios.standing import RELEASE_TIME, Standing
+
+SAME = ("stop_reason", "error", "fell", "fall_time", "t_end", "control_ticks", "qp_failures",
+        "attained", "stood")
+
+
+def both(make, theta=None):
+    """(python, compiled) rollouts of the same theta, each on its own scenario."""
+    out = []
+    for compiled in (False, True):
+        scenario = make()
+        scenario.visual = False
+        scenario.compiled = compiled
+        out.append(scenario.run(scenario.theta0 if theta is None else np.array(theta)))
+    return out
+
+
+def assert_same(python, compiled, rel=1e-6):
+    for key in SAME:
+        assert python.summary.get(key) == compiled.summary.get(key), key
+    assert compiled.cost.total == pytest.approx(python.cost.total, rel=rel)
+    assert set(compiled.series) == set(python.series)
+    for key, series in python.series.items():
+        assert compiled.series[key].shape == series.shape, key
+        scale = max(1.0, np.abs(series).max()) if series.size else 1.0
+        assert np.abs(compiled.series[key] - series).max() <= 1e-4 * scale, key
+
+
+@pytest.mark.parametrize("target", [(0.25, -0.22, 0.60), (0.4859, -0.3477, 0.9625)],
+                         ids=["reached", "unreachable"])
+def test_reaching_rollouts_agree(target):
+    python, compiled = both(lambda: Reaching(target))
+    assert_same(python, compiled)
+    assert compiled.summary["hand_error_final"] == pytest.approx(
+        python.summary["hand_error_final"], abs=1e-6)
+    assert compiled.summary["com_final"] == pytest.approx(python.summary["com_final"], abs=1e-6)
+
+
+def test_standing_with_support_agrees_through_the_contact_release():
+    """Point contacts released at RELEASE_TIME (a paused and resumed loop), an orientation
+    task, the CoM watched only after the release, the forearm support."""
+    python, compiled = both(lambda: Standing(support=True), (0.05, -0.11, 0.36))
+    assert python.summary["stood"]
+    assert_same(python, compiled, rel=1e-5)
+    assert compiled.summary["time_to_height"] == python.summary["time_to_height"]
+
+
+def test_a_fall_is_seen_at_the_same_tick():
+    """The original sit-to-stand falls after the release; what follows the fall (QP failures
+    and a tumbling robot) is chaotic, so only the fall itself is compared."""
+    python, compiled = both(Standing)
+    assert python.summary["fell"] and compiled.summary["fell"]
+    assert compiled.summary["fall_time"] == python.summary["fall_time"] >= RELEASE_TIME
+    n = np.searchsorted(python.series["t"], RELEASE_TIME)
+    assert np.abs(compiled.series["q"][:n] - python.series["q"][:n]).max() < 1e-6
+
+
+def test_an_infeasible_task_set_fails_with_the_same_message(monkeypatch):
+    """Torque limits far below gravity's torques: every QP fails, 20 in a row end the rollout.
+    (The robot model is shared by the scenarios: monkeypatch restores its limits.)"""
+    robot = Reaching((0.25, -0.22, 0.60)).setup.robot
+    monkeypatch.setattr(robot, "effort_limit", np.full_like(robot.effort_limit, 0.01))
+    python, compiled = both(lambda: Reaching((0.25, -0.22, 0.60)))
+    assert python.failed and compiled.failed
+    assert python.error.startswith("QP failed 20 ticks in a row at t=")
+    assert compiled.error == python.error
+    assert compiled.summary["qp_failures"] == python.summary["qp_failures"] == 20
