@@ -284,7 +284,7 @@ class Scenario:
 
     def _native(self, setup: Setup):
         if self._compiled_rollout is None:
-            from core.native import CompiledRollout
+            from core.native.compiled import CompiledRollout
 
             steps = round(1.0 / (self.control_rate * TIMESTEP))
             self._compiled_rollout = CompiledRollout(setup, steps, setup.tasks)
