@@ -37,7 +37,7 @@ def command() -> list[str]:
                 pybind11.get_include(), sysconfig.get_paths()["include"]]
     return [
         os.environ.get("CXX", "g++"), *shlex.split(FLAGS), "-std=c++17", "-shared", "-fPIC",
-        "-fvisibility=hidden", *(f"-D{d}" for d in DEFINES), *(f"-I{i}" for i in includes),
+        "-fvisibility=hidden", *(f"-D{d}" for d in DEFINES), *(f"-isystem{i}" for i in includes),
         str(SOURCE), "-o", str(TARGET),
         f"-L{prefix / 'lib'}", "-lboost_serialization", f"-Wl,-rpath,{prefix / 'lib'}",
         str(mj_lib), f"-Wl,-rpath,{mj}",

@@ -102,9 +102,6 @@ class Controller {
     for (int pass = 0; pass < 2; ++pass)
       for (size_t i = 0; i < tasks_.size(); ++i)
         if ((tasks_[i].kind == POSTURE) == (pass == 1)) order_.push_back(static_cast<int>(i));
-    n_dense_ = 0;
-    for (const auto& task : tasks_)
-      if (task.kind != POSTURE) n_dense_ += task.dim;
   }
 
   void add_contact(int frame, bool surface, double hold_gain, std::vector<int> held,
@@ -351,7 +348,7 @@ class Controller {
 
   pinocchio::Model model_;
   pinocchio::Data data_;
-  int nv_, nj_, nf_ = 0, n_dense_ = 0, max_iter_;
+  int nv_, nj_, nf_ = 0, max_iter_;
   double eps_abs_, c_q_, c_v_, horizon_;
   Vec damping_, tau_max_, pos_lo_, pos_hi_, vel_lo_, vel_hi_;
   std::vector<Task> tasks_;

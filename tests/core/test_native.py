@@ -14,6 +14,30 @@ SAME = ("stop_reason", "error", "fell", "fall_time", "t_end", "control_ticks", "
         "attained", "stood")
 
 
+def test_the_compiled_tick_gives_the_python_controllers_torques():
+    """Tick by tick on the same states (the Python loop's), with the same references."""
+    scenario = Reaching((0.25, -0.22, 0.60))
+    scenario.visual = False
+    setup = scenario.setup
+    sim, ctrl, tasks = setup.sim, setup.controller, setup.tasks
+    native = scenario._native(setup)
+    trajectories = scenario.trajectories(scenario.theta0, setup)
+    sim.reset(setup.q0)
+    scenario.reset_controller(setup)
+    native.start(trajectories, scenario.cost_tasks, None, "com", 0.1, setup.allowed_contacts)
+    worst = 0.0
+    for _ in range(300):
+        q, v = sim.state()
+        for name, traj in trajectories.items():
+            tasks[name].set_reference(*traj.sample(sim.time))
+            native.controller.set_reference(native.names.index(name), tasks[name].reference)
+        command = ctrl.compute(q, v)
+        assert native.controller.compute(q, v) == command.ok
+        worst = max(worst, np.abs(native.controller.tau() - command.tau).max())
+        sim.step(command.tau, 10)
+    assert worst < 1e-6 * np.abs(setup.robot.effort_limit).max()
+
+
 def both(make, theta=None):
     """(python, compiled) rollouts of the same theta, each on its own scenario."""
     out = []
