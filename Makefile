@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[dev]'
 	touch $(STAMP)
 
-# The compiled rollout loop (core/native/rollout.cpp, ~2 min the first time; then only when the
+# The compiled rollout loop (core/native/rollout.cpp, ~3 min the first time; then only when the
 # source changed).
 native: $(STAMP)
 	$(BIN)/python -m core.native.build

@@ -3,7 +3,7 @@
 Everything it needs comes with the installed Python packages: Pinocchio, ProxSuite, Boost and
 Eigen headers from the cmeel prefix (pin, proxsuite, cmeel-eigen), MuJoCo's headers and shared
 library from the mujoco wheel, pybind11's headers. The Makefile runs it after installing; it
-rebuilds only when the source is newer than the library (about 90 s on 2 cores).
+rebuilds only when the source is newer than the library (about 3 min on 2 cores).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def main() -> int:
     if TARGET.exists() and TARGET.stat().st_mtime >= SOURCE.stat().st_mtime:
         print(f"tcopt: {TARGET.name} is up to date")
         return 0
-    print(f"tcopt: compiling {SOURCE.name} (about 90 s) ...", flush=True)
+    print(f"tcopt: compiling {SOURCE.name} (about 3 min) ...", flush=True)
     started = time.perf_counter()
     done = subprocess.run(command())
     if done.returncode != 0:
