@@ -56,7 +56,7 @@ def _loop(scenario: Reaching, seconds: float) -> dict:
     setup = scenario.setup
     sim, ctrl = setup.sim, setup.controller
     trajectories = scenario.trajectories(scenario.theta0, setup)
-    steps = round(1.0 / (scenario.control_rate * TIMESTEP))
+    steps = scenario.steps_per_tick
     ticks = round(seconds * scenario.control_rate)
     times = np.zeros((ticks, len(STAGES)), dtype=np.int64)
     sim.reset(setup.q0)

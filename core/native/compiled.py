@@ -24,8 +24,8 @@ KINDS = {CoMTask: 0, FramePositionTask: 1, FrameOrientationTask: 2, PostureTask:
 class CompiledRollout:
     """The compiled twin of one scenario set-up (its controller, simulator and tasks)."""
 
-    def __init__(self, setup, steps: int, tasks: dict[str, Task]):
-        robot, ctrl, sim = setup.robot, setup.controller, setup.sim
+    def __init__(self, setup, steps: int):
+        robot, ctrl, sim, tasks = setup.robot, setup.controller, setup.sim, setup.tasks
         if not isinstance(ctrl, WholeBodyController):
             raise TypeError(f"only the weighted QP is compiled, not {type(ctrl).__name__}")
         self.tasks: list[Task] = list(ctrl.tasks)  # the Python controller's order

@@ -41,8 +41,8 @@ struct Task {
   double weight, kp, kd;
   Mat ref;  // 3 x dim: position, velocity, acceleration
   Eigen::Matrix3d ref_rotation = Eigen::Matrix3d::Identity();
-  Mat J;    // dim x nv (dense tasks)
-  Vec x, drift, xd;
+  Mat J, WJ;  // dim x nv (dense tasks): J and weight * J
+  Vec x, drift, xd, e;
 };
 
 struct Contact {
@@ -78,6 +78,7 @@ class Controller {
     vel_hi_ = velocity_limit / horizon;
     M_ = Mat::Zero(nv_, nv_);
     h_ = Vec::Zero(nv_);
+    zero_ = Vec::Zero(nv_);
     last_tau_ = Vec::Zero(nj_);
     tau_ = Vec::Zero(nj_);
   }
@@ -118,6 +119,7 @@ class Controller {
   }
 
   void set_reference(int task, const Mat& reference) { tasks_.at(task).ref = reference; }
+  Mat& reference(int task) { return tasks_[task].ref; }
   void set_rotation(int task, const Eigen::Matrix3d& r) { tasks_.at(task).ref_rotation = r; }
   void set_active(int contact, bool active) { contacts_.at(contact).active = active; }
 
@@ -142,21 +144,27 @@ class Controller {
   int failures = 0;
 
  private:
+  bool layout_changed() const {
+    if (layout_.size() != contacts_.size()) return true;
+    for (size_t i = 0; i < contacts_.size(); ++i)
+      if (contacts_[i].active != layout_[i]) return true;
+    return false;
+  }
+
   void update(const Vec& q, const Vec& v) {
-    std::vector<bool> layout;
-    for (const auto& c : contacts_) layout.push_back(c.active);
-    if (layout != layout_) allocate(layout);
+    if (layout_changed()) allocate();
     q_ = q;
     v_ = v;
     pinocchio::computeAllTerms(model_, data_, q, v);
-    pinocchio::centerOfMass(model_, data_, q, v, Vec::Zero(nv_));  // drift pass
+    pinocchio::centerOfMass(model_, data_, q, v, zero_);  // drift pass
     M_ = data_.M;
     M_.triangularView<Eigen::StrictlyLower>() = M_.transpose();
     h_ = damping_.cwiseProduct(v) + data_.nle;
   }
 
-  void allocate(const std::vector<bool>& layout) {
-    layout_ = layout;
+  void allocate() {
+    layout_.clear();
+    for (const auto& c : contacts_) layout_.push_back(c.active);
     active_.clear();
     nf_ = 0;
     int n_hold = 0, n_fric = 0;
@@ -252,16 +260,16 @@ class Controller {
         t.xd = v_.tail(nj_);
       else
         t.xd.noalias() = t.J * v_;
-      const Vec e = (t.kp * (t.x - t.ref.row(0).transpose()) +
-                     t.kd * (t.xd - t.ref.row(1).transpose())) +
-                    t.drift - t.ref.row(2).transpose();
+      t.e = (t.kp * (t.x - t.ref.row(0).transpose()) +
+             t.kd * (t.xd - t.ref.row(1).transpose())) +
+            t.drift - t.ref.row(2).transpose();
       if (t.kind == POSTURE) {
         H_qq.diagonal().tail(nj_).array() += t.weight;
-        g_q.tail(nj_) += t.weight * e;
+        g_q.tail(nj_) += t.weight * t.e;
       } else {
-        const Mat WJ = t.weight * t.J;
-        H_qq.noalias() += t.J.transpose() * WJ;
-        g_q.noalias() += WJ.transpose() * e;
+        t.WJ = t.weight * t.J;
+        H_qq.noalias() += t.J.transpose() * t.WJ;
+        g_q.noalias() += t.WJ.transpose() * t.e;
       }
     }
     H_qq.diagonal().array() += REG_QDD;
@@ -356,7 +364,7 @@ class Controller {
   std::vector<Contact> contacts_;
   std::vector<int> active_;
   std::vector<bool> layout_;
-  Vec q_, v_, h_, g_, b_, l_, u_, l_box_, u_box_, hold_drift_, hold_gain_, tau_, last_tau_;
+  Vec q_, v_, zero_, h_, g_, b_, l_, u_, l_box_, u_box_, hold_drift_, hold_gain_, tau_, last_tau_;
   Mat M_, H_, A_, C_, jac_;
   std::unique_ptr<proxsuite::proxqp::dense::QP<double>> qp_;
   bool initialised_ = false;
@@ -369,8 +377,8 @@ struct Table {
   double duration;
   Eigen::Vector3d start, goal;
 
-  Mat sample(double t) const {
-    Mat ref = Mat::Zero(3, 3);
+  void sample(double t, Mat& ref) const {
+    ref.setZero();
     if (t < 0.0) {
       ref.row(0) = start.transpose();
     } else if (t >= duration) {
@@ -381,7 +389,6 @@ struct Table {
       const Eigen::RowVectorXd row = states.row(i) + (u - i) * (states.row(i + 1) - states.row(i));
       for (int k = 0; k < 3; ++k) ref.row(k) = row.segment(3 * k, 3);
     }
-    return ref;
   }
 };
 
@@ -437,7 +444,7 @@ class Loop {
       if (!std::isfinite(q.sum() + v.sum())) return "diverged";
       last_q = q;
       last_v = v;
-      for (const auto& table : tables_) ctrl_.set_reference(table.task, table.sample(t));
+      for (const auto& table : tables_) table.sample(t, ctrl_.reference(table.task));
       const bool ok = ctrl_.compute(q, v);
       ++ticks;
       streak_ = ok ? 0 : streak_ + 1;
@@ -501,7 +508,8 @@ class Loop {
  private:
   bool balance_lost() const {
     if (check_com && com_task_ >= 0) {
-      const Vec error = ctrl_.task_position(com_task_) - ctrl_.task_reference(com_task_).row(0).transpose();
+      const auto error = ctrl_.task_position(com_task_) -
+                         ctrl_.task_reference(com_task_).row(0).transpose();
       if (error.squaredNorm() > fall_error2_) return true;
     }
     for (int i = 0; i < d_->ncon; ++i)
@@ -545,7 +553,6 @@ PYBIND11_MODULE(_rollout, m) {
       .def("reset", &Controller::reset)
       .def("compute", &Controller::compute)
       .def("tau", &Controller::tau)
-      .def("task_position", &Controller::task_position)
       .def_readonly("failures", &Controller::failures);
   py::class_<Loop>(m, "Loop")
       .def(py::init<Controller&, std::uintptr_t, std::uintptr_t, std::vector<int>,

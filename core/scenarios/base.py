@@ -212,7 +212,7 @@ class Scenario:
         """The reference loop, one Python iteration per control tick."""
         sim, ctrl = setup.sim, setup.controller
         recorder = Recorder(list(self.cost_tasks))
-        steps = round(1.0 / (self.control_rate * TIMESTEP))
+        steps = self.steps_per_tick
         fell, fall_time, error, stop = False, None, None, "time limit"
         failure_streak = 0
         ticks = 0
@@ -282,12 +282,16 @@ class Scenario:
         return LoopRun(native.series(self.cost_tasks), loop.fell, fall_time, error,
                        error or status, loop.ticks, native.controller.failures)
 
+    @property
+    def steps_per_tick(self) -> int:
+        """Physics steps per control tick (torques held between ticks)."""
+        return round(1.0 / (self.control_rate * TIMESTEP))
+
     def _native(self, setup: Setup):
         if self._compiled_rollout is None:
             from core.native.compiled import CompiledRollout
 
-            steps = round(1.0 / (self.control_rate * TIMESTEP))
-            self._compiled_rollout = CompiledRollout(setup, steps, setup.tasks)
+            self._compiled_rollout = CompiledRollout(setup, self.steps_per_tick)
         return self._compiled_rollout
 
     def reset_controller(self, setup: Setup) -> None:
