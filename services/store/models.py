@@ -32,6 +32,8 @@ STUDY_ACTIVE = ("queued", "running")
 STUDY_FINAL = ("done", "failed", "cancelled")
 # Rollout states: queued and running are pending; done, failed, cancelled are final.
 ROLLOUT_PENDING = ("queued", "running")
+EQ12_WEIGHTS = '{"tracking": 1.0, "goal": 1.0, "energy": 1.0}'
+"""Server default of `cost_weights`: rows from before conventions were scored by eq. 12."""
 
 
 class Base(DeclarativeBase):
@@ -49,6 +51,9 @@ class Sweep(Base):
     solvers: Mapped[list[Any]]
     # How the targets were chosen: {"kind": "original"|"random"|"list", ...}.
     targets: Mapped[dict[str, Any]]
+    # How every study of the sweep scores its rollouts (core.costs.CostConvention).
+    cost_convention: Mapped[str] = mapped_column(String(16), server_default="paper")
+    cost_weights: Mapped[dict[str, Any]] = mapped_column(server_default=EQ12_WEIGHTS)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
     studies: Mapped[list[Study]] = relationship(back_populates="sweep")
@@ -69,6 +74,10 @@ class Study(Base):
     solver: Mapped[str] = mapped_column(String(16))
     solver_options: Mapped[dict[str, Any]]
     seed: Mapped[int] = mapped_column(Integer)
+    # How j_c combines the cost terms (core.costs.CostConvention): "paper" (eq. 12) or
+    # "original" (the authors' code), and the weight of each term used.
+    cost_convention: Mapped[str] = mapped_column(String(16), server_default="paper")
+    cost_weights: Mapped[dict[str, Any]] = mapped_column(server_default=EQ12_WEIGHTS)
     # Requested budget (None: the scenario's default, resolved when the study starts).
     budget: Mapped[int | None]
     # Box of theta and the original waypoint: requested, or the scenario's, fixed at start.
