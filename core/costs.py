@@ -1,14 +1,19 @@
-"""Task compatibility cost of one rollout (seed section 4.2, eq. 9-13).
+"""Task compatibility cost of one rollout (seed section 4.2, eq. 9-13), and how its terms add up.
 
 Every term is a plain sum over the samples of a rollout, as in the seed, not an integral: the
 absolute values scale with the sampling rate, the relative costs (eq. 13) do not, provided the
 rollout and its original are sampled at the same period (``SAMPLE_PERIOD`` by default).
+
+How the terms combine into j_c is a named :class:`CostConvention`: ``paper`` is eq. 12 (every
+term a time average), ``original`` is what the authors' code computed and the paper's figures
+came from (``task_optim/utils/data.py``: the goal term a time-weighted sum, not averaged).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,6 +22,67 @@ SAMPLE_PERIOD = 0.01
 
 BETA = 1e-4
 """Energy weight beta of eq. 11."""
+
+TERMS = ("tracking", "goal", "energy")
+CONVENTIONS = ("original", "paper")
+DEFAULT_CONVENTION = "original"
+"""The reproduction's default: the paper's figures came from this convention (see README)."""
+DEFAULT_WEIGHTS = {term: 1.0 for term in TERMS}
+
+
+@dataclass(frozen=True)
+class CostConvention:
+    """How j_c combines the terms, each summed over the cost tasks.
+
+    paper (eq. 12):  j_c = (w_t sum j_t + w_g sum j_g + w_e j_e) / t_end
+    original:        j_c = w_t sum j_t / t_end + w_g sum j_g + w_e j_e / t_end
+    ``weights`` maps each term used to its weight (the original code's ``costs`` and
+    ``cost_weights``); a term left out does not count. Eq. 12 is ``paper`` at weight 1.
+    """
+
+    name: str = "paper"
+    weights: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
+
+    def __post_init__(self) -> None:
+        if self.name not in CONVENTIONS:
+            raise ValueError(f"unknown cost convention {self.name!r}; valid: "
+                             f"{', '.join(CONVENTIONS)}")
+        check_weights(self.weights)
+        object.__setattr__(self, "weights", {t: float(w) for t, w in self.weights.items()})
+
+    def components(self, cost: CostBreakdown) -> dict[str, float]:
+        """Each term as it enters j_c (before its weight), summed over tasks."""
+        goal = sum(cost.goal.values())
+        return {
+            "tracking": sum(cost.tracking.values()) / cost.t_end,
+            "goal": goal if self.name == "original" else goal / cost.t_end,
+            "energy": cost.energy / cost.t_end,
+        }
+
+    def total(self, cost: CostBreakdown) -> float:
+        parts = self.components(cost)
+        return sum(weight * parts[term] for term, weight in self.weights.items())
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "weights": dict(self.weights)}
+
+
+def check_weights(weights: Mapping[str, float]) -> None:
+    """Weights name known terms, are finite and >= 0, and at least one is positive."""
+    unknown = sorted(set(weights) - set(TERMS))
+    if unknown:
+        raise ValueError(f"unknown cost terms {unknown}; valid: {', '.join(TERMS)}")
+    if not weights:
+        raise ValueError(f"choose at least one cost term of {', '.join(TERMS)}")
+    for term, weight in weights.items():
+        if not (isinstance(weight, int | float) and math.isfinite(weight) and weight >= 0):
+            raise ValueError(f"the weight of {term} must be a finite number >= 0, got {weight!r}")
+    if not any(weight > 0 for weight in weights.values()):
+        raise ValueError("at least one cost term needs a positive weight")
+
+
+PAPER = CostConvention("paper")
+ORIGINAL = CostConvention("original")
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,18 +99,19 @@ class TaskTrace:
 
 @dataclass(frozen=True)
 class CostBreakdown:
-    """The components of eq. 12: per-task tracking and goal costs, the energy cost, t_end."""
+    """The sums of eq. 9-11 (per-task tracking and goal, energy), t_end, and the convention
+    that combines them into j_c."""
 
     tracking: dict[str, float]
     goal: dict[str, float]
     energy: float
     t_end: float
+    convention: CostConvention = PAPER
 
     @property
     def total(self) -> float:
-        """j_c = [j_e + sum_i (j_t^i + j_g^i)] / t_end (eq. 12)."""
-        tasks = sum(self.tracking.values()) + sum(self.goal.values())
-        return (self.energy + tasks) / self.t_end
+        """j_c under the breakdown's convention (eq. 12 for ``paper`` at weight 1)."""
+        return self.convention.total(self)
 
     def to_dict(self) -> dict:
         """JSON-able form; ``total`` is included for readers and ignored by :meth:`from_dict`."""
@@ -53,16 +120,20 @@ class CostBreakdown:
             "goal": dict(self.goal),
             "energy": self.energy,
             "t_end": self.t_end,
+            "convention": self.convention.to_dict(),
             "total": self.total,
         }
 
     @classmethod
     def from_dict(cls, data: Mapping) -> CostBreakdown:
+        """The breakdown of :meth:`to_dict`; without a ``convention``, eq. 12's."""
+        convention = data.get("convention")
         return cls(
             tracking={k: float(v) for k, v in data["tracking"].items()},
             goal={k: float(v) for k, v in data["goal"].items()},
             energy=float(data["energy"]),
             t_end=float(data["t_end"]),
+            convention=PAPER if convention is None else CostConvention(**convention),
         )
 
 
@@ -89,7 +160,8 @@ def energy_cost(tau: np.ndarray, beta: float = BETA) -> float:
 
 
 def compatibility_cost(
-    t: np.ndarray, traces: Sequence[TaskTrace], tau: np.ndarray, beta: float = BETA
+    t: np.ndarray, traces: Sequence[TaskTrace], tau: np.ndarray, beta: float = BETA,
+    convention: CostConvention = PAPER,
 ) -> CostBreakdown:
     """Costs of one rollout from series sampled at the times ``t`` (uniform, from 0).
 
@@ -109,26 +181,23 @@ def compatibility_cost(
         goal={tr.name: goal_cost(t, tr.x, tr.goal, tr.duration) for tr in traces},
         energy=energy_cost(tau, beta),
         t_end=float(t[-1]),
+        convention=convention,
     )
 
 
 def relative_costs(cost: CostBreakdown, original: CostBreakdown) -> dict[str, float]:
-    """Time-averaged components divided by the original rollout's (eq. 13 for ``total``).
+    """j_c and each term as it enters j_c, divided by the original rollout's (eq. 13 for
+    ``total``), both under one convention.
 
     Tracking and goal are summed over tasks. A component that is zero in the original gives
     1.0 if it is zero here too and inf otherwise.
     """
-
-    def averaged(c: CostBreakdown) -> dict[str, float]:
-        return {
-            "total": c.total,
-            "tracking": sum(c.tracking.values()) / c.t_end,
-            "goal": sum(c.goal.values()) / c.t_end,
-            "energy": c.energy / c.t_end,
-        }
-
-    new, ref = averaged(cost), averaged(original)
-    return {key: _ratio(new[key], ref[key]) for key in new}
+    if cost.convention != original.convention:
+        raise ValueError(f"relative costs need one convention, got {cost.convention} against "
+                         f"the original's {original.convention}")
+    new = cost.convention.components(cost) | {"total": cost.total}
+    ref = original.convention.components(original) | {"total": original.total}
+    return {key: _ratio(new[key], ref[key]) for key in ("total", *TERMS)}
 
 
 def _ratio(value: float, reference: float) -> float:

@@ -10,7 +10,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.costs import SAMPLE_PERIOD, CostBreakdown, TaskTrace, compatibility_cost
+from core.costs import (
+    SAMPLE_PERIOD,
+    CostBreakdown,
+    CostConvention,
+    TaskTrace,
+    compatibility_cost,
+)
 
 REPLAY_PERIOD = 0.04
 """Replay frames every 40 ms (25 fps): a 10 s rollout stays well under 100 KB."""
@@ -76,12 +82,13 @@ class Rollout:
         return out
 
 
-def costs_from_series(series: dict, goals: dict[str, np.ndarray],
-                      durations: dict[str, float]) -> CostBreakdown | None:
-    """Compatibility cost of the recorded cost tasks (None when nothing was recorded)."""
+def costs_from_series(series: dict, goals: dict[str, np.ndarray], durations: dict[str, float],
+                      convention: CostConvention) -> CostBreakdown | None:
+    """Compatibility cost of the recorded cost tasks under `convention` (None when nothing
+    was recorded)."""
     t = series["t"]
     if len(t) < 2:
         return None
     traces = [TaskTrace(name, series[name], series[f"{name}_ref"], goals[name], durations[name])
               for name in goals]
-    return compatibility_cost(t - t[0], traces, series["tau"])
+    return compatibility_cost(t - t[0], traces, series["tau"], convention=convention)

@@ -8,6 +8,9 @@ every later j_c reaches the solver as min(j_c / j_c', cost_cap), failures as cos
 Stop rule (eq. 14) for batches: when a batch completes, the solver is asked for the next one;
 if any of its candidates lies within psi of theta_best, the study has converged and that batch
 is not evaluated. With BO's batch of one this is eq. 14 applied to theta_new. A solver that
+``stop_checks_evaluated`` (the original code's BO) applies eq. 14 after the rollout instead:
+the study stops when the point just evaluated lies within psi of the incumbent before it, from
+the solver's ``stop_from``-th evaluation on (the original's 5th). A solver that
 ``stops_when_best_settles`` (CMA-ES) also stops, as the original's CMA-ES did "when the best
 point no longer moves", once a whole generation leaves theta_best within psi of where it was,
 provided theta_best has left the original: a generation that finds nothing better than the
@@ -23,9 +26,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from core.solvers import CMAES, BayesianOptimization, Solver
+from core.solvers import CMAES, BayesianOptimization, OriginalBO, Solver
 
-DEFAULT_BUDGETS: dict[type[Solver], int] = {BayesianOptimization: 50, CMAES: 100}
+DEFAULT_BUDGETS: dict[type[Solver], int] = {BayesianOptimization: 50, OriginalBO: 50, CMAES: 100}
 """Evaluations allowed by default, the original's, first rollout included."""
 
 THETA_MATCH = 1e-9
@@ -73,9 +76,10 @@ class TCOStudy:
             raise ValueError(f"theta0 {self.theta0} must lie in the solver's bounds "
                              f"[{solver.lower}, {solver.upper}]")
         if budget is None:
-            if type(solver) not in DEFAULT_BUDGETS:
+            budget = next((b for kind, b in DEFAULT_BUDGETS.items() if isinstance(solver, kind)),
+                          None)
+            if budget is None:
                 raise ValueError(f"no default budget for {type(solver).__name__}: pass budget")
-            budget = DEFAULT_BUDGETS[type(solver)]
         if budget < 1:
             raise ValueError(f"budget must be >= 1, got {budget}")
         if not psi > 0.0:
@@ -208,6 +212,8 @@ class TCOStudy:
         done = [self._evaluations[c.index] for c in self._batch]
         if self._whole_batch or (done[0].index == 0 and self.solver.learns_from_any_point):
             self.solver.tell([e.theta for e in done], [e.cost for e in done])
+        if self.solver.stop_checks_evaluated and self._evaluated_point_converged(done[-1]):
+            return
         left = self.budget - self.n_evaluations
         if left <= 0:
             self._finish(BUDGET, f"budget of {self.budget} evaluations spent")
@@ -225,13 +231,28 @@ class TCOStudy:
         asked = self.solver.ask()
         batch = asked[:left]
         gaps = [float(np.linalg.norm(theta - best)) for theta in batch]
-        if min(gaps) <= self.psi:
+        if not self.solver.stop_checks_evaluated and min(gaps) <= self.psi:
             self._finish(CONVERGED, f"||theta_new - theta_best|| = {min(gaps):.4g} m <= psi = "
                          f"{self.psi:g} m after {self.n_evaluations} evaluations")
             return
         first = self.n_evaluations
         self._next = [Candidate(first + k, _read_only(theta)) for k, theta in enumerate(batch)]
         self._whole_batch = len(batch) == len(asked)
+
+    def _evaluated_point_converged(self, last: Evaluation) -> bool:
+        """Eq. 14 on the point just evaluated against the incumbent before it; ends the study
+        (and says so) when it holds, from the solver's ``stop_from``-th evaluation on."""
+        if self.n_evaluations < self.solver.stop_from:
+            return False
+        before = _lowest(e for e in self.history if e.index < last.index)
+        if before is None:
+            return False
+        gap = float(np.linalg.norm(last.theta - before.theta))
+        if gap > self.psi:
+            return False
+        self._finish(CONVERGED, f"||theta_last - theta_best_before|| = {gap:.4g} m <= psi = "
+                     f"{self.psi:g} m after {self.n_evaluations} evaluations")
+        return True
 
     def _finish(self, state: str, reason: str) -> None:
         self.state, self.reason = state, reason

@@ -20,6 +20,7 @@ from core.control.contacts import Contact
 from core.control.controller import WholeBodyController
 from core.control.momentum import MomentumController
 from core.control.tasks import Task
+from core.costs import DEFAULT_CONVENTION, DEFAULT_WEIGHTS, CostConvention
 from core.robot.model import RobotModel
 from core.rollout import Recorder, Rollout, costs_from_series
 from core.sim.scene import TIMESTEP
@@ -78,13 +79,19 @@ class Scenario:
     """Keep the robot's meshes in the MuJoCo scene, for rendering. Set it to False before the
     first rollout to simulate without them (the same physics, ~50 MB less per scenario)."""
 
-    def __init__(self, control_rate: int = DEFAULT_CONTROL_RATE, controller: str = "weighted_qp"):
+    def __init__(self, control_rate: int | None = None, controller: str = "weighted_qp",
+                 cost_convention: str = DEFAULT_CONVENTION, cost_weights=None):
+        """``cost_convention`` and ``cost_weights`` (term -> weight, default all three at 1)
+        say how the rollouts' j_c combines its terms (core.costs.CostConvention)."""
+        control_rate = DEFAULT_CONTROL_RATE if control_rate is None else control_rate
         if control_rate not in CONTROL_RATES:
             raise ValueError(f"control_rate must be one of {CONTROL_RATES} Hz, got {control_rate}")
         if controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
         self.control_rate = control_rate
         self.controller = controller
+        self.convention = CostConvention(
+            cost_convention, DEFAULT_WEIGHTS if cost_weights is None else cost_weights)
         self._setup: Setup | None = None
         self._compiled_rollout = None
 
@@ -184,7 +191,7 @@ class Scenario:
         series = run.series
         goals = {name: trajectories[name].goal for name in self.cost_tasks}
         durations = {name: trajectories[name].duration for name in self.cost_tasks}
-        cost = costs_from_series(series, goals, durations)
+        cost = costs_from_series(series, goals, durations, self.convention)
         t_end = float(series["t"][-1]) if len(series["t"]) else 0.0
         summary = {
             "scenario": self.name,

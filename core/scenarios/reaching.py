@@ -46,10 +46,9 @@ class Reaching(Scenario):
     name = "reaching"
     cost_tasks = ("com", "r_hand")
 
-    def __init__(self, target, com_goal=None, control_rate=None, v_max=0.1, a_max=0.1,
-                 controller="weighted_qp"):
-        super().__init__(controller=controller,
-                         **({} if control_rate is None else {"control_rate": control_rate}))
+    def __init__(self, target, com_goal=None, v_max=0.1, a_max=0.1, **common):
+        """``common``: the Scenario's control_rate, controller and cost convention."""
+        super().__init__(**common)
         self.target = _vector3(target, "target")
         self.v_max, self.a_max = v_max, a_max
         posture = self.posture()
@@ -153,10 +152,10 @@ class Balance(Reaching):
 
     name = "balance"
 
-    def __init__(self, duration: float = 10.0, control_rate=None, controller="weighted_qp"):
+    def __init__(self, duration: float = 10.0, **common):
         if not (np.isfinite(duration) and 0 < duration <= 600):
             raise ValueError(f"duration must be in (0, 600] s, got {duration}")
-        super().__init__(target=(0.0, 0.0, 0.0), control_rate=control_rate, controller=controller)
+        super().__init__(target=(0.0, 0.0, 0.0), **common)
         self.duration = float(duration)
         robot = load_robot(locked_wrists(self.posture()))
         self.theta0 = pin.centerOfMass(robot.model, robot.model.createData(), self._q0).copy()

@@ -133,10 +133,9 @@ class Standing(Scenario):
     name = "standing"
     cost_tasks = ("com",)
 
-    def __init__(self, support: bool = False, com_middle=None, control_rate=None,
-                 v_max=0.1, a_max=0.1, controller="weighted_qp"):
-        super().__init__(controller=controller,
-                         **({} if control_rate is None else {"control_rate": control_rate}))
+    def __init__(self, support: bool = False, com_middle=None, v_max=0.1, a_max=0.1, **common):
+        """``common``: the Scenario's control_rate, controller and cost convention."""
+        super().__init__(**common)
         self.support = bool(support)
         self.v_max, self.a_max = v_max, a_max
         robot = _robot()

@@ -24,6 +24,14 @@ class Solver(ABC):
     point within psi of where it was (once the best is no longer the original): the original
     code's stop rule for CMA-ES."""
 
+    stop_checks_evaluated: bool = False
+    """Whether eq. 14 compares the point just evaluated with the incumbent before it (the
+    original code's BO) rather than the next candidate with theta_best (which spares the
+    rollout of a candidate that would end the study)."""
+
+    stop_from: int = 1
+    """Evaluations (the original included) a study needs before eq. 14 may end it."""
+
     def __init__(self, lower: np.ndarray, upper: np.ndarray, x0: np.ndarray, seed: int) -> None:
         self.lower, self.upper, self.x0 = check_box(lower, upper, x0)
         self.seed = int(seed)

@@ -1,0 +1,132 @@
+"""The original code's BO (preset ``original``): its kernel, its LCB, its stop rule."""
+
+import numpy as np
+import pytest
+from sklearn.gaussian_process.kernels import Matern
+
+from core.solvers import OriginalBO, make_solver
+from core.solvers.bo_original import PAR, fit_gp, lower_confidence_bound
+from core.solvers.gp_kernels import IntegerMatern
+from core.study import CONVERGED, TCOStudy, run_study
+
+LOWER = np.array([-0.02, -0.16, 0.38])
+UPPER = np.array([0.06, 0.02, 0.52])
+THETA0 = np.array([0.015, -0.11, 0.51])
+OPTIMUM = np.array([0.04, -0.05, 0.42])
+
+
+def bowl(theta: np.ndarray) -> float:
+    return 1.0 + 10.0 * float(np.sum(((theta - OPTIMUM) / (UPPER - LOWER)) ** 2))
+
+
+@pytest.mark.parametrize("nu", [1, 3, 10])
+@pytest.mark.parametrize("length_scale", [0.05, 0.3, 2.0, 1000.0])
+def test_integer_matern_equals_scikit_learns(nu, length_scale):
+    rng = np.random.RandomState(nu)
+    x, y = rng.rand(30, 3), rng.rand(7, 3)
+    ours, theirs = IntegerMatern(length_scale, nu=nu), Matern(length_scale, nu=float(nu))
+    np.testing.assert_allclose(ours(x), theirs(x), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(ours(x, y), theirs(x, y), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(ours.diag(x), 1.0)
+
+
+@pytest.mark.parametrize("nu", [1, 10])
+def test_integer_matern_gradient_is_the_log_length_scale_derivative(nu):
+    x = np.random.RandomState(0).rand(20, 3)
+    kernel = IntegerMatern(0.4, nu=nu)
+    _, gradient = kernel(x, eval_gradient=True)
+    h = 1e-6  # central difference in log(length_scale)
+    up = IntegerMatern(0.4 * np.exp(h), nu=nu)(x)
+    down = IntegerMatern(0.4 * np.exp(-h), nu=nu)(x)
+    np.testing.assert_allclose(gradient[:, :, 0], (up - down) / (2 * h), rtol=0, atol=1e-8)
+
+
+def test_non_integer_nu_is_refused():
+    with pytest.raises(ValueError, match="integer"):
+        IntegerMatern(1.0, nu=2.5)
+
+
+def test_lcb_is_the_mean_minus_par_times_the_square_root_of_the_std():
+    rng = np.random.RandomState(1)
+    x = rng.rand(6, 3)
+    gp = fit_gp(x, np.array([1.0, 1.3, 0.7, 2.0, 1.1, 0.9]), np.random.RandomState(2))
+    points = rng.rand(5, 3)
+    mean, std = gp.predict(points, return_std=True)
+    np.testing.assert_allclose(lower_confidence_bound(gp, points), mean - 10.0 * np.sqrt(std))
+    assert PAR == 10.0
+    kernel = gp.kernel_
+    assert kernel.k2.nu == 10 and kernel.k2.length_scale_bounds == (0.1, 1e8)
+
+
+def test_the_first_ask_is_the_original_waypoint_and_later_asks_minimise_the_lcb():
+    solver = make_solver("bo", LOWER, UPPER, THETA0, 3, preset="original")
+    assert isinstance(solver, OriginalBO)
+    np.testing.assert_array_equal(solver.ask(), [THETA0])
+    rng = np.random.RandomState(4)
+    thetas = [THETA0] + [LOWER + rng.rand(3) * (UPPER - LOWER) for _ in range(5)]
+    solver.tell(thetas, [min(bowl(t) / bowl(THETA0), 2.0) for t in thetas])
+    (theta,) = solver.ask()
+    assert ((theta >= LOWER) & (theta <= UPPER)).all()
+    # The GP the ask fitted, refitted from the same generator state; pycma's minimum of its
+    # LCB beats 2000 uniform points of the box.
+    gp = fit_gp((np.array(thetas) - LOWER) / (UPPER - LOWER), np.array(solver._y),
+                solver.random_state())
+    unit = (theta - LOWER) / (UPPER - LOWER)
+    sampled = lower_confidence_bound(gp, np.random.RandomState(5).rand(2000, 3))
+    assert lower_confidence_bound(gp, unit)[0] <= sampled.min() + 1e-9
+    np.testing.assert_array_equal(solver.ask(), [theta])  # an ask is idempotent
+
+
+def test_rebuilt_study_asks_exactly_what_the_live_one_asks():
+    live = TCOStudy(make_solver("bo", LOWER, UPPER, THETA0, 7, preset="original"), THETA0,
+                    psi=1e-9)
+    while live.n_evaluations < 6:
+        (candidate,) = live.ask()
+        live.tell(candidate.index, bowl(candidate.theta))
+    rebuilt = TCOStudy.rebuild(make_solver("bo", LOWER, UPPER, THETA0, 7, preset="original"),
+                               THETA0, live.history, psi=1e-9)
+    (a,), (b,) = live.ask(), rebuilt.ask()
+    assert a.index == b.index == 6
+    np.testing.assert_array_equal(a.theta, b.theta)
+
+
+class Scripted(OriginalBO):
+    """The original's stop rule on scripted candidates."""
+
+    def __init__(self, *args, points=(), **kwargs):
+        super().__init__(*args, **kwargs)
+        self.points = list(points)
+
+    def ask(self, n=None):
+        return [np.array(self.points[self.n_observations - 1])]
+
+
+def test_stop_rule_compares_the_point_just_evaluated_with_the_incumbent_before_it():
+    near = THETA0 + [0.0, 0.0, -0.005]
+    far = [THETA0 + [0.03, 0.05, -0.1], THETA0 + [0.04, 0.08, -0.05]]
+    # Evaluation 1 lies near the original (the incumbent) but comes before the 5th: no stop.
+    points = [near, *far, far[1] + [0.001, 0, 0], near + [0.0, 0.0, -0.004], UPPER]
+    study = TCOStudy(Scripted(LOWER, UPPER, THETA0, 0, points=points), THETA0)
+    costs = {1: 1.5, 2: 1.8, 3: 1.9, 4: 1.9, 5: 1.2}
+    result = run_study(study, lambda theta: (costs[study.n_evaluations] * 1.0, None)
+                       if study.n_evaluations else (1.0, None))
+    assert result.state == CONVERGED
+    # Evaluated: the original, then points[0..4]. The 5th evaluation (points[3]) lies 1 mm from
+    # points[2], but the incumbent before it is the original: no stop. The 6th (points[4]) is
+    # within 1 cm of the original: stop, that evaluation counted.
+    assert study.n_evaluations == 6
+    assert "theta_best_before" in result.reason
+
+
+def test_batches_and_bad_presets_are_refused():
+    with pytest.raises(ValueError, match="one point at a time"):
+        make_solver("bo", LOWER, UPPER, THETA0, 0, preset="original", batch_size=2)
+    with pytest.raises(ValueError, match=r"unknown bo preset 'gpyopt'"):
+        make_solver("bo", LOWER, UPPER, THETA0, 0, preset="gpyopt")
+    with pytest.raises(ValueError, match="preset applies to bo only"):
+        make_solver("cmaes", LOWER, UPPER, THETA0, 0, preset="original")
+
+
+def test_default_budget_is_the_originals_50():
+    study = TCOStudy(make_solver("bo", LOWER, UPPER, THETA0, 0, preset="original"), THETA0)
+    assert study.budget == 50
