@@ -32,6 +32,8 @@ def register(subparsers) -> None:
     opt.add_argument("--budget", type=int, default=None,
                      help="evaluations, the original included (default: 50 BO, 100 CMA-ES)")
     opt.add_argument("--psi", type=float, default=0.01, help="eq. 14 threshold in metres")
+    opt.add_argument("--bo-preset", default=None,
+                     help="bo only: skopt (default) or original (the authors' configuration)")
     opt.set_defaults(func=_guarded(optimize))
 
     bench = subparsers.add_parser("bench", help="benchmarks that print figures")
@@ -55,7 +57,29 @@ def _scenario_args(parser) -> None:
     parser.add_argument("--control-rate", type=int, default=None, help="Hz, 100 to 1000")
     parser.add_argument("--controller", default="weighted_qp",
                         help="weighted_qp (default) or momentum (the seed's section 2)")
+    parser.add_argument("--cost-convention", default=None,
+                        help="original (default: the authors' code, whose costs gave the "
+                        "paper's figures) or paper (eq. 12)")
+    parser.add_argument("--cost-weights", type=cost_weights, default=None,
+                        metavar="TERM=W,...",
+                        help="the terms used and their weights, e.g. tracking=1,goal=1 "
+                        "(default: tracking, goal and energy at 1)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def cost_weights(text: str) -> dict[str, float]:
+    """`tracking=1,goal=0.5` as {"tracking": 1.0, "goal": 0.5} (checked by core.costs)."""
+    weights = {}
+    for item in text.split(","):
+        term, sep, value = item.partition("=")
+        if not sep:
+            raise argparse.ArgumentTypeError(f"{item!r} is not TERM=WEIGHT")
+        try:
+            weights[term.strip()] = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"the weight of {term.strip()} is not a number: "
+                                             f"{value!r}") from None
+    return weights
 
 
 def _number(text: str) -> float:
@@ -90,7 +114,11 @@ def make_from_args(args):
 
     if args.scenario not in SCENARIOS:
         raise ValueError(f"unknown scenario {args.scenario!r}; choose one of {sorted(SCENARIOS)}")
-    params = {"control_rate": args.control_rate, "controller": args.controller}
+    from core.costs import DEFAULT_CONVENTION
+
+    params = {"control_rate": args.control_rate, "controller": args.controller,
+              "cost_convention": args.cost_convention or DEFAULT_CONVENTION,
+              "cost_weights": args.cost_weights}
     for name in SCENARIO_PARAMS[args.scenario]:
         value = getattr(args, name)
         if value is not None:
@@ -124,7 +152,8 @@ def human_summary(s: dict) -> str:
     parts.append(f"CoM {np.round(s['com_final'], 3).tolist()}, QP failures {s['qp_failures']}, "
                  f"{s['wall_s']:.2f} s wall, real-time factor {s['rtf']:.1f}")
     if s.get("cost"):
-        parts.append(f"j_c {s['cost']['total']:.4g}")
+        parts.append(f"j_c {s['cost']['total']:.4g} ({s['cost']['convention']['name']} "
+                     "convention)")
     return "; ".join(parts)
 
 
@@ -137,7 +166,9 @@ def optimize(args) -> int:
     if args.scenario not in ("reaching", "standing"):
         raise ValueError(f"optimize works on reaching or standing, not {args.scenario!r}")
     scenario = make_from_args(args)
-    solver = make_solver(args.solver, scenario.lower, scenario.upper, scenario.theta0, args.seed)
+    options = {} if args.bo_preset is None else {"preset": args.bo_preset}
+    solver = make_solver(args.solver, scenario.lower, scenario.upper, scenario.theta0, args.seed,
+                         **options)
     study = TCOStudy(solver, scenario.theta0, psi=args.psi, budget=args.budget)
 
     def evaluate(theta):
@@ -155,7 +186,9 @@ def optimize(args) -> int:
     result = run_study(study, evaluate, progress)
     original, best = result.original_payload, result.best_payload
     out = {
-        "scenario": args.scenario, "solver": args.solver, "state": result.state,
+        "scenario": args.scenario, "solver": args.solver,
+        "bo_preset": solver.preset,
+        "cost_convention": scenario.convention.to_dict(), "state": result.state,
         "reason": result.reason, "evaluations": len(result.history),
         "original_theta": scenario.theta0.tolist(),
         "best_theta": np.asarray(result.best_theta).tolist(),

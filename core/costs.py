@@ -66,6 +66,11 @@ class CostConvention:
     def to_dict(self) -> dict:
         return {"name": self.name, "weights": dict(self.weights)}
 
+    def describe(self) -> str:
+        """`original cost convention (tracking 1, goal 1, energy 1)`."""
+        terms = ", ".join(f"{term} {weight:g}" for term, weight in self.weights.items())
+        return f"{self.name} cost convention ({terms})"
+
 
 def check_weights(weights: Mapping[str, float]) -> None:
     """Weights name known terms, are finite and >= 0, and at least one is positive."""
@@ -114,13 +119,15 @@ class CostBreakdown:
         return self.convention.total(self)
 
     def to_dict(self) -> dict:
-        """JSON-able form; ``total`` is included for readers and ignored by :meth:`from_dict`."""
+        """JSON-able form. ``components`` (each term as it enters j_c) and ``total`` (their
+        weighted sum) are there for readers and ignored by :meth:`from_dict`."""
         return {
             "tracking": dict(self.tracking),
             "goal": dict(self.goal),
             "energy": self.energy,
             "t_end": self.t_end,
             "convention": self.convention.to_dict(),
+            "components": self.convention.components(self),
             "total": self.total,
         }
 

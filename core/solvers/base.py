@@ -24,6 +24,9 @@ class Solver(ABC):
     point within psi of where it was (once the best is no longer the original): the original
     code's stop rule for CMA-ES."""
 
+    preset: str | None = None
+    """The named configuration of a solver that has several (bo: skopt or original)."""
+
     stop_checks_evaluated: bool = False
     """Whether eq. 14 compares the point just evaluated with the incumbent before it (the
     original code's BO) rather than the next candidate with theta_best (which spares the

@@ -40,6 +40,8 @@ class BayesianOptimization(Solver):
     x0. Batches come from skopt's constant-liar strategy (``cl_min``).
     """
 
+    preset = "skopt"
+
     def __init__(
         self,
         lower: np.ndarray,

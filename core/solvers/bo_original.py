@@ -57,6 +57,7 @@ def lower_confidence_bound(gp, points) -> np.ndarray:
 class OriginalBO(Solver):
     """One point an ask, the next minimum of the LCB of a GP fitted to every observation."""
 
+    preset = "original"
     stop_checks_evaluated = True
     stop_from = 5
 

@@ -19,6 +19,8 @@ from pydantic import (
     model_validator,
 )
 
+from core.costs import DEFAULT_CONVENTION
+
 MAX_BUDGET = 200
 MAX_SWEEP_TARGETS = 200
 MAX_BATCH = 16
@@ -37,6 +39,9 @@ def _no_nul(value: str) -> str:
 Scenario = Literal["reaching", "standing"]
 Solver = Literal["bo", "cmaes"]
 Controller = Literal["weighted_qp", "momentum"]
+CostConventionName = Literal["original", "paper"]
+BoPreset = Literal["skopt", "original"]
+Weight = Annotated[float, Field(ge=0.0, le=1e6, allow_inf_nan=False)]
 Coordinate = Annotated[float, Field(ge=-MAX_COORD, le=MAX_COORD, allow_inf_nan=False)]
 Vector3 = Annotated[list[Coordinate], Field(min_length=3, max_length=3)]
 Text = Annotated[str, AfterValidator(_no_nul)]
@@ -89,6 +94,44 @@ class Bounds(Strict):
         return self
 
 
+class CostWeights(Strict):
+    """The cost terms j_c uses and their weights; a term left out is not used."""
+
+    tracking: Weight | None = None
+    goal: Weight | None = None
+    energy: Weight | None = None
+
+    @model_validator(mode="after")
+    def _some_term(self) -> CostWeights:
+        chosen = self.terms()
+        if not chosen:
+            raise ValueError("choose at least one cost term (tracking, goal, energy)")
+        if not any(w > 0 for w in chosen.values()):
+            raise ValueError("at least one cost term needs a positive weight")
+        return self
+
+    def terms(self) -> dict[str, float]:
+        return self.model_dump(exclude_none=True)
+
+
+COST_CONVENTION_DOC = (
+    'How j_c combines the terms: "original" (default; the authors\' code, which produced the '
+    "paper's figures: tracking and energy averaged over the rollout, the goal term a "
+    'time-weighted sum) or "paper" (eq. 12: every term averaged).'
+)
+COST_WEIGHTS_DOC = ("The terms used and their weights (default: tracking, goal and energy, "
+                    "each 1); at least one term, at least one weight > 0.")
+BO_PRESET_DOC = ('BO only: "skopt" (default: scikit-optimize, 4 initial points) or "original" '
+                 "(the authors' configuration; one point per batch).")
+
+
+def _check_preset(preset: str | None, solvers: list[str], batch_size: int | None) -> None:
+    if preset is not None and "bo" not in solvers:
+        raise ValueError("bo_preset applies to bo only")
+    if preset == "original" and batch_size is not None and batch_size > 1:
+        raise ValueError("the original bo preset asks one point at a time: batch_size 1")
+
+
 class StudyCommon(Strict):
     """Fields shared by both scenarios and by sweeps."""
 
@@ -104,12 +147,22 @@ class StudyCommon(Strict):
         default=None, description="BO only: candidates asked per batch (default 1)."
     )
     options: Options = Field(default_factory=dict)
+    cost_convention: CostConventionName = Field(default=DEFAULT_CONVENTION,
+                                                description=COST_CONVENTION_DOC)
+    cost_weights: CostWeights | None = Field(default=None, description=COST_WEIGHTS_DOC)
+    bo_preset: BoPreset | None = Field(default=None, description=BO_PRESET_DOC)
 
     @field_validator("batch_size")
     @classmethod
     def _bo_only(cls, value, info):
         if value is not None and value > 1 and info.data.get("solver") == "cmaes":
             raise ValueError("batch_size applies to bo only (cmaes asks a whole generation)")
+        return value
+
+    @field_validator("bo_preset")
+    @classmethod
+    def _preset_fits(cls, value, info):
+        _check_preset(value, [info.data.get("solver")], info.data.get("batch_size"))
         return value
 
 
@@ -152,6 +205,16 @@ class SweepCreate(Strict):
     controller: Controller = "weighted_qp"
     batch_size: Annotated[int, Field(ge=1, le=MAX_BATCH)] | None = None
     options: Options = Field(default_factory=dict)
+    cost_convention: CostConventionName = Field(default=DEFAULT_CONVENTION,
+                                                description=COST_CONVENTION_DOC)
+    cost_weights: CostWeights | None = Field(default=None, description=COST_WEIGHTS_DOC)
+    bo_preset: BoPreset | None = Field(default=None, description=BO_PRESET_DOC)
+
+    @field_validator("bo_preset")
+    @classmethod
+    def _preset_fits(cls, value, info):
+        _check_preset(value, info.data.get("solvers") or [], info.data.get("batch_size"))
+        return value
 
     @field_validator("solvers")
     @classmethod
@@ -210,6 +273,8 @@ class StudyOut(BaseModel):
     lower: list[float] | None
     upper: list[float] | None
     theta0: list[float] | None
+    cost_convention: str
+    cost_weights: dict[str, float]
     created_at: datetime
     updated_at: datetime
     finished_at: datetime | None
@@ -267,6 +332,8 @@ class SweepOut(BaseModel):
     scenario: str
     solvers: list[str]
     targets: dict[str, Any]
+    cost_convention: str
+    cost_weights: dict[str, float]
     created_at: datetime
     state: str
     progress: dict[str, int]

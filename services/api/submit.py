@@ -6,7 +6,14 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from services.api.schemas import RandomTargets, ReachingStudy, StandingStudy, SweepCreate
+from core.costs import DEFAULT_WEIGHTS
+from services.api.schemas import (
+    CostWeights,
+    RandomTargets,
+    ReachingStudy,
+    StandingStudy,
+    SweepCreate,
+)
 from services.store.models import Study, Sweep
 from services.store.sweeps import create_sweep
 
@@ -35,6 +42,8 @@ def study_fields(request: ReachingStudy | StandingStudy) -> dict[str, Any]:
         default_name = f"standing {'with' if request.support else 'without'} support "
         default_name += request.solver
     solver_options = {} if request.batch_size is None else {"batch_size": request.batch_size}
+    if request.bo_preset is not None:
+        solver_options["preset"] = request.bo_preset
     return {
         "name": request.name or default_name,
         "scenario": request.scenario,
@@ -45,7 +54,14 @@ def study_fields(request: ReachingStudy | StandingStudy) -> dict[str, Any]:
         "budget": request.budget,
         "lower": request.bounds.lower if request.bounds else None,
         "upper": request.bounds.upper if request.bounds else None,
+        **scoring(request.cost_convention, request.cost_weights),
     }
+
+
+def scoring(convention: str, weights: CostWeights | None) -> dict[str, Any]:
+    """The cost columns of a study or sweep: the convention and every term used's weight."""
+    return {"cost_convention": convention,
+            "cost_weights": dict(DEFAULT_WEIGHTS) if weights is None else weights.terms()}
 
 
 def resolve_targets(targets: Any) -> tuple[list[list[float]], dict[str, Any]]:
@@ -69,15 +85,16 @@ def create_sweep_with_studies(session: Session, request: SweepCreate) -> tuple[S
         scenario=request.scenario,
         solvers=request.solvers,
         targets=spec,
+        **scoring(request.cost_convention, request.cost_weights),
     )
-    shared = request.model_dump(exclude={"targets", "solvers", "name", "scenario", "batch_size"})
+    shared = request.model_dump(exclude={"targets", "solvers", "name", "scenario", "batch_size",
+                                         "bo_preset"})
     studies = []
     for i, target in enumerate(points):
         for solver in request.solvers:
-            batch = request.batch_size if solver == "bo" else None
-            one = ReachingStudy(
-                scenario="reaching", solver=solver, target=target, batch_size=batch, **shared
-            )
+            bo = {"batch_size": request.batch_size, "bo_preset": request.bo_preset}
+            one = ReachingStudy(scenario="reaching", solver=solver, target=target,
+                                **(bo if solver == "bo" else {}), **shared)
             fields = study_fields(one) | {"name": f"{sweep.name} #{i} {solver}"}
             studies.append(Study(sweep_id=sweep.id, state="queued", **fields))
     session.add_all(studies)

@@ -53,6 +53,8 @@ def study_out(study: Study, progress: Progress, best: Rollout | None) -> StudyOu
         lower=study.lower,
         upper=study.upper,
         theta0=study.theta0,
+        cost_convention=study.cost_convention,
+        cost_weights=study.cost_weights,
         created_at=study.created_at,
         updated_at=study.updated_at,
         finished_at=study.finished_at,

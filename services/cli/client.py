@@ -10,6 +10,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from core.cli import cost_weights
 from services.cli import CLIError
 from services.cli.http import Api
 from services.cli.text_views import study_lines, sweep_lines
@@ -30,7 +31,7 @@ def _vector(text: list[str]) -> list[float]:
 
 def _solver_fields(args) -> dict:
     body = {"seed": args.seed}
-    for key in ("budget", "batch_size", "name"):
+    for key in ("budget", "batch_size", "name", "cost_convention", "cost_weights", "bo_preset"):
         if getattr(args, key) is not None:
             body[key] = getattr(args, key)
     return body
@@ -137,6 +138,12 @@ def _study_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--budget", type=int, help="maximum evaluations (default: per solver)")
     parser.add_argument("--batch-size", type=int, help="BO candidates per batch")
     parser.add_argument("--name")
+    parser.add_argument("--cost-convention", choices=["original", "paper"],
+                        help="how j_c combines its terms (default: original, the authors' code)")
+    parser.add_argument("--cost-weights", type=cost_weights, metavar="TERM=W,...",
+                        help="the terms used and their weights, e.g. tracking=1,goal=1")
+    parser.add_argument("--bo-preset", choices=["skopt", "original"],
+                        help="BO configuration (default: skopt)")
     parser.add_argument("--follow", action="store_true", help="show progress until done")
     _common(parser)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from core.costs import CostConvention
 from services.store.sweeps import CASES, COMPONENTS
 
 
@@ -24,6 +25,7 @@ def study_lines(study: dict[str, Any]) -> list[str]:
         f"evaluations ({progress['running']} running, {progress['queued']} queued, "
         f"{progress['failed']} failed)",
     ]
+    lines.append(f"  solver {study['solver']}{_preset(study)}, {scoring_text(study)}")
     if study["reason"]:
         lines.append(f"  reason: {study['reason']}")
     best = study["best"]
@@ -40,6 +42,15 @@ def study_lines(study: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _preset(study: dict[str, Any]) -> str:
+    preset = study["solver_options"].get("preset")
+    return f" (preset {preset})" if preset else ""
+
+
+def scoring_text(item: dict[str, Any]) -> str:
+    return CostConvention(item["cost_convention"], item["cost_weights"]).describe()
+
+
 def _stat(cell: dict[str, float | None]) -> str:
     if cell["mean"] is None:
         return "-"
@@ -53,6 +64,7 @@ def sweep_lines(sweep: dict[str, Any]) -> list[str]:
         f"  {sweep['state']}  {bar(progress['finished'], progress['studies'])} studies "
         f"({progress['evaluations']} evaluations; {progress['failed']} failed, "
         f"{progress['cancelled']} cancelled)",
+        f"  {scoring_text(sweep)}",
         "  best relative costs per solver and case (mean+-std over targets), evaluations:",
         f"  {'solver':7}{'case':20}{'n':>4}"
         + "".join(f"{c:>13}" for c in (*COMPONENTS, "evaluations")),

@@ -18,7 +18,7 @@ from services.dashboard.views import Entry, RolloutRow, StudyView, SweepView
 from services.store.models import STUDY_ACTIVE, Replay, Rollout, Study, Sweep
 from services.store.replay import decode
 from services.store.studies import progress_of
-from services.store.sweeps import study_table, summarize
+from services.store.sweeps import bo_preset, study_table, summarize
 
 ENTRY_LIMIT = 200
 
@@ -137,6 +137,8 @@ class Reader:
                 reason=s.reason, params=dict(s.params or {}), lower=_tuple(s.lower),
                 upper=_tuple(s.upper), theta0=_tuple(s.theta0), budget=s.budget,
                 best_index=s.best_index, case=s.case, sweep_id=s.sweep_id, rollouts=rollouts,
+                cost_convention=s.cost_convention, cost_weights=dict(s.cost_weights),
+                bo_preset=bo_preset(s.solver, s.solver_options),
             )  # fmt: skip
 
     def sweep(self, sweep_id: int) -> SweepView | None:
@@ -147,7 +149,8 @@ class Reader:
             rows = study_table(session, sweep_id)
             solvers = tuple(sweep.solvers)
             return SweepView(sweep.id, sweep.name, sweep.scenario, solvers, tuple(rows),
-                             summarize(rows, list(solvers)))  # fmt: skip
+                             summarize(rows, list(solvers)), sweep.cost_convention,
+                             dict(sweep.cost_weights))  # fmt: skip
 
     def replay(self, rollout_id: int) -> dict[str, Any] | None:
         """The decoded replay of a rollout; None while it has none (pending or failed early)."""

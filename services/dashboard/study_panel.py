@@ -6,6 +6,7 @@ from collections.abc import Callable
 
 import viser
 
+from core.costs import CostConvention
 from services.dashboard.charts import Bar, bar_chart, table
 from services.dashboard.colors import cost_color
 from services.dashboard.cost_plot import CostPlot
@@ -33,8 +34,10 @@ def rollout_label(row: RolloutRow, best_index: int | None) -> str:
 def study_summary(study: StudyView) -> str:
     finished = sum(r.finished for r in study.rollouts)
     budget = "?" if study.budget is None else study.budget
-    lines = [f"**{study.scenario}** · solver **{study.solver}** · **{study.state}** · "
-             f"{finished}/{budget} evaluations"]  # fmt: skip
+    preset = f" ({study.bo_preset})" if study.bo_preset else ""
+    lines = [f"**{study.scenario}** · solver **{study.solver}**{preset} · **{study.state}** · "
+             f"{finished}/{budget} evaluations",
+             CostConvention(study.cost_convention, study.cost_weights).describe()]  # fmt: skip
     if study.target is not None:
         lines.append("target (" + ", ".join(f"{v:.3f}" for v in study.target) + ") m")
     if study.case:

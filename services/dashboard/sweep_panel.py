@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import viser
 
+from core.costs import CostConvention
 from services.dashboard.charts import Bar, bar_chart
 from services.dashboard.colors import solver_color
 from services.dashboard.views import Entry, SweepView
@@ -35,7 +36,8 @@ def sweep_summary(sweep: SweepView) -> str:
     return (f"**{sweep.scenario}** · solvers {', '.join(sweep.solvers)} · "
             f"**{sweep.summary['state']}**  \n{p['finished']}/{p['studies']} studies finished "
             f"({p['failed']} failed, {p['running']} running, {p['queued']} queued) · "
-            f"{p['evaluations']} evaluations")  # fmt: skip
+            f"{p['evaluations']} evaluations  \n"
+            f"{CostConvention(sweep.cost_convention, sweep.cost_weights).describe()}")  # fmt: skip
 
 
 class SweepPanel:

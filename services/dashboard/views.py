@@ -74,6 +74,9 @@ class StudyView:
     case: str | None
     sweep_id: int | None
     rollouts: tuple[RolloutRow, ...]
+    cost_convention: str = "original"
+    cost_weights: dict[str, float] = field(default_factory=dict)
+    bo_preset: str | None = None
 
     @property
     def target(self) -> tuple[float, float, float] | None:
@@ -98,3 +101,6 @@ class SweepView:
     solvers: tuple[str, ...]
     rows: tuple[dict[str, Any], ...]
     summary: dict[str, Any]
+    cost_convention: str = "original"
+    cost_weights: dict[str, float] = field(default_factory=dict)
+

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from core.costs import CostBreakdown, relative_costs
+from core.costs import CostBreakdown, CostConvention, relative_costs
 from services.report import seed
 from services.report.data import StudyData, export_studies, load_replay, load_studies
 from services.report.markdown import duration, generated_line, num, table
@@ -28,11 +28,22 @@ LABEL = {"original": "original", "optimized": "optimized",
          "original_support": "original w/ support", "optimized_support": "optimized w/ support"}
 
 
-def _cost(rollout: Rollout | None) -> CostBreakdown | None:
+def _cost(rollout: Rollout | None, convention: CostConvention) -> CostBreakdown | None:
     if rollout is None or rollout.j_c is None:
         return None
-    return CostBreakdown.from_dict({"tracking": rollout.tracking, "goal": rollout.goal,
-                                    "energy": rollout.energy, "t_end": rollout.t_end})
+    return CostBreakdown(rollout.tracking, rollout.goal, rollout.energy, rollout.t_end,
+                         convention)
+
+
+def convention_of(pair: dict[str, StudyData]) -> CostConvention:
+    """The one cost convention of a solver's studies (the percentages need one)."""
+    found = {(d.study.cost_convention, json.dumps(d.study.cost_weights, sort_keys=True))
+             for d in pair.values()}
+    if len(found) > 1:
+        raise LookupError(f"the studies {[d.study.id for d in pair.values()]} score their "
+                          f"rollouts differently: {sorted(found)}")
+    study = pair["plain"].study
+    return CostConvention(study.cost_convention, study.cost_weights)
 
 
 def group(studies: list[StudyData]) -> dict[str, dict[str, StudyData]]:
@@ -50,7 +61,13 @@ def group(studies: list[StudyData]) -> dict[str, dict[str, StudyData]]:
     for solver, pair in out.items():
         if "plain" not in pair:
             raise LookupError(f"{solver}: a study without support is needed as the reference")
+        convention_of(pair)
     return out
+
+
+def percent(pair: dict[str, StudyData]) -> dict[str, dict[str, float]]:
+    """The solver's four motions' costs in percent of its original (one convention)."""
+    return percent_of_original(motions(pair), convention_of(pair))
 
 
 def motions(pair: dict[str, StudyData]) -> dict[str, Rollout]:
@@ -62,11 +79,12 @@ def motions(pair: dict[str, StudyData]) -> dict[str, Rollout]:
     return {k: v for k, v in out.items() if v is not None}
 
 
-def percent_of_original(rollouts: dict[str, Rollout]) -> dict[str, dict[str, float]]:
-    reference = _cost(rollouts.get("original"))
+def percent_of_original(rollouts: dict[str, Rollout],
+                        convention: CostConvention) -> dict[str, dict[str, float]]:
+    reference = _cost(rollouts.get("original"), convention)
     out = {}
     for case, rollout in rollouts.items():
-        cost = _cost(rollout)
+        cost = _cost(rollout, convention)
         if reference is not None and cost is not None:
             out[case] = {k: 100.0 * v for k, v in relative_costs(cost, reference).items()}
     return out
@@ -116,7 +134,7 @@ def outcome_rows(grouped) -> list[list]:
     rows = []
     for solver, pair in grouped.items():
         rollouts = motions(pair)
-        percent = percent_of_original(rollouts)
+        percents = percent(pair)
         for case in CASES:
             r = rollouts.get(case)
             if r is None:
@@ -125,7 +143,7 @@ def outcome_rows(grouped) -> list[list]:
             rows.append([SOLVER_LABEL.get(solver, solver), LABEL[case], r.index,
                          _theta(r.theta), "yes" if r.stood else "no",
                          num(s.get("fall_time")), num(s.get("time_to_height")),
-                         num(r.j_c, 1), num(percent.get(case, {}).get("total"), 1)])  # fmt: skip
+                         num(r.j_c, 1), num(percents.get(case, {}).get("total"), 1)])  # fmt: skip
     return rows
 
 
@@ -219,7 +237,7 @@ def comparison(url: str, grouped, items) -> str:
     text = [f"Where we agree with the seed: {'; '.join(held) or 'nowhere yet'}."]
     if missed:
         text.append(f"Where we differ: {'; '.join(missed)}.")
-    totals = {solver: percent_of_original(motions(pair)) for solver, pair in grouped.items()}
+    totals = {solver: percent(pair) for solver, pair in grouped.items()}
     ours = "; ".join(
         f"{SOLVER_LABEL.get(s, s)}: " + ", ".join(
             f"{LABEL[c]} {num(p.get(c, {}).get('total'), 1)} %" for c in CASES[1:])
@@ -257,16 +275,16 @@ def write_standing_report(url: str, study_ids: list[int], out: Path, command: st
     com_names = com_figures(url, grouped, out, mark)
     solvers = list(grouped)
     standing_costs_figure(out / "standing_costs.png", solvers,
-                          {s: percent_of_original(motions(p)) for s, p in grouped.items()},
+                          {s: percent(p) for s, p in grouped.items()},
                           seed.STANDING_TOTAL_PERCENT)  # fmt: skip
     cost_rows = []
     for solver, pair in grouped.items():
-        percent = percent_of_original(motions(pair))
+        percents = percent(pair)
         for case in CASES[1:]:
-            if case in percent:
+            if case in percents:
                 reference = seed.STANDING_TOTAL_PERCENT.get(case)
                 cost_rows.append([SOLVER_LABEL.get(solver, solver), LABEL[case],
-                                  *(num(percent[case][c], 1) for c in COMPONENTS),
+                                  *(num(percents[case][c], 1) for c in COMPONENTS),
                                   num(reference, 1)])  # fmt: skip
     items = checks(grouped)
     parts = [

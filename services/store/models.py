@@ -25,6 +25,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
+from core.costs import DEFAULT_CONVENTION, DEFAULT_WEIGHTS
 from services.store.types import UTCDateTime, utcnow
 
 # Study states: queued (created, not started), running, then one of the final three.
@@ -33,7 +34,8 @@ STUDY_FINAL = ("done", "failed", "cancelled")
 # Rollout states: queued and running are pending; done, failed, cancelled are final.
 ROLLOUT_PENDING = ("queued", "running")
 EQ12_WEIGHTS = '{"tracking": 1.0, "goal": 1.0, "energy": 1.0}'
-"""Server default of `cost_weights`: rows from before conventions were scored by eq. 12."""
+"""Server default of `cost_weights`, and `cost_convention`'s is "paper": rows from before
+conventions were scored by eq. 12. New rows get core's default convention."""
 
 
 class Base(DeclarativeBase):
@@ -52,8 +54,10 @@ class Sweep(Base):
     # How the targets were chosen: {"kind": "original"|"random"|"list", ...}.
     targets: Mapped[dict[str, Any]]
     # How every study of the sweep scores its rollouts (core.costs.CostConvention).
-    cost_convention: Mapped[str] = mapped_column(String(16), server_default="paper")
-    cost_weights: Mapped[dict[str, Any]] = mapped_column(server_default=EQ12_WEIGHTS)
+    cost_convention: Mapped[str] = mapped_column(String(16), default=DEFAULT_CONVENTION,
+                                                 server_default="paper")
+    cost_weights: Mapped[dict[str, Any]] = mapped_column(default=lambda: dict(DEFAULT_WEIGHTS),
+                                                         server_default=EQ12_WEIGHTS)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
     studies: Mapped[list[Study]] = relationship(back_populates="sweep")
@@ -76,8 +80,10 @@ class Study(Base):
     seed: Mapped[int] = mapped_column(Integer)
     # How j_c combines the cost terms (core.costs.CostConvention): "paper" (eq. 12) or
     # "original" (the authors' code), and the weight of each term used.
-    cost_convention: Mapped[str] = mapped_column(String(16), server_default="paper")
-    cost_weights: Mapped[dict[str, Any]] = mapped_column(server_default=EQ12_WEIGHTS)
+    cost_convention: Mapped[str] = mapped_column(String(16), default=DEFAULT_CONVENTION,
+                                                 server_default="paper")
+    cost_weights: Mapped[dict[str, Any]] = mapped_column(default=lambda: dict(DEFAULT_WEIGHTS),
+                                                         server_default=EQ12_WEIGHTS)
     # Requested budget (None: the scenario's default, resolved when the study starts).
     budget: Mapped[int | None]
     # Box of theta and the original waypoint: requested, or the scenario's, fixed at start.

@@ -11,6 +11,9 @@ from sqlalchemy.orm import Session, aliased
 
 from services.store.models import STUDY_ACTIVE, Rollout, Study, Sweep
 
+DEFAULT_BO_PRESET = "skopt"
+"""What a BO study without a preset option ran: core.solvers.DEFAULT_BO_PRESET (the only one
+before presets); named here so that reading the store imports no solver."""
 CASES = ("reachable", "possibly_reachable", "unreachable")
 COMPONENTS = ("total", "tracking", "goal", "energy")
 
@@ -39,6 +42,8 @@ def study_table(session: Session, sweep_id: int) -> list[dict[str, Any]]:
         select(
             Study.id,
             Study.solver,
+            Study.solver_options,
+            Study.cost_convention,
             Study.params,
             Study.state,
             Study.reason,
@@ -58,13 +63,16 @@ def study_table(session: Session, sweep_id: int) -> list[dict[str, Any]]:
     )
     rows = []
     for row in session.execute(query):
-        (study_id, solver, params, state, reason, case_, best_index, n, theta, *rel) = row
+        (study_id, solver, options, convention, params, state, reason, case_, best_index, n,
+         theta, *rel) = row
         *rel, original_attained, best_attained = rel
         target = params.get("target") or [None, None, None]
         rows.append(
             {
                 "study_id": study_id,
                 "solver": solver,
+                "bo_preset": bo_preset(solver, options),
+                "cost_convention": convention,
                 "target_x": target[0],
                 "target_y": target[1],
                 "target_z": target[2],
@@ -80,6 +88,11 @@ def study_table(session: Session, sweep_id: int) -> list[dict[str, Any]]:
             }
         )
     return rows
+
+
+def bo_preset(solver: str, options: dict[str, Any]) -> str | None:
+    """The BO configuration a study ran (None for other solvers)."""
+    return options.get("preset", DEFAULT_BO_PRESET) if solver == "bo" else None
 
 
 def _stats(values: list[float]) -> dict[str, float | None]:

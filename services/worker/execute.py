@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from sqlalchemy import select
 
-from core.costs import CostBreakdown, relative_costs
+from core.costs import CostBreakdown, CostConvention, relative_costs
 from core.scenarios.base import RolloutAborted
 from services.settings import Settings
 from services.store.db import session_scope
@@ -49,6 +49,8 @@ class Job:
     scenario: str
     params: dict
     theta: list[float]
+    scoring: dict
+    """The study's cost convention and weights (keyword arguments of the scenario)."""
 
 
 def simulate(job: Job, should_stop: Callable[[], bool] | None = None) -> RolloutResult | None:
@@ -56,7 +58,8 @@ def simulate(job: Job, should_stop: Callable[[], bool] | None = None) -> Rollout
     when `should_stop` aborted it: there is no result, the rollout's new attempt gives one."""
     started = time.perf_counter()
     try:
-        rollout = get_scenario(job.scenario, job.params).run(np.array(job.theta), should_stop)
+        scenario = get_scenario(job.scenario, job.params | job.scoring)
+        rollout = scenario.run(np.array(job.theta), should_stop)
     except RolloutAborted:
         return None
     except Exception as exc:  # a broken rollout is data for the study, not a worker crash
@@ -81,6 +84,11 @@ def simulate(job: Job, should_stop: Callable[[], bool] | None = None) -> Rollout
     )
 
 
+def scoring(study: Study) -> dict:
+    """How the study scores its rollouts, as scenario keyword arguments."""
+    return {"cost_convention": study.cost_convention, "cost_weights": study.cost_weights}
+
+
 def stored_cost(rollout: Rollout | None) -> dict | None:
     """The cost breakdown of a stored successful rollout."""
     if rollout is None or rollout.state != "done":
@@ -93,11 +101,17 @@ def stored_cost(rollout: Rollout | None) -> dict | None:
     }
 
 
-def relative(cost: dict | None, reference: dict | None) -> dict | None:
-    """Costs relative to the original rollout's (eq. 13), per component."""
+def relative(cost: dict | None, reference: dict | None, study: Study) -> dict | None:
+    """Costs relative to the original rollout's (eq. 13), per component, both under the
+    study's convention."""
     if cost is None or reference is None:
         return None
-    return relative_costs(CostBreakdown.from_dict(cost), CostBreakdown.from_dict(reference))
+    convention = CostConvention(study.cost_convention, study.cost_weights)
+
+    def breakdown(c: dict) -> CostBreakdown:
+        return CostBreakdown(c["tracking"], c["goal"], c["energy"], c["t_end"], convention)
+
+    return relative_costs(breakdown(cost), breakdown(reference))
 
 
 class Executor:
@@ -117,7 +131,8 @@ class Executor:
         if rollout is None:
             return None
         study = session.get(Study, rollout.study_id)
-        return Job(rollout.id, study.id, rollout.index, study.scenario, study.params, rollout.theta)
+        return Job(rollout.id, study.id, rollout.index, study.scenario, study.params,
+                   rollout.theta, scoring(study))
 
     def run(self, rollout_id: int) -> None:
         """Run a queued rollout, then go on with the next one this worker claimed, if any."""
@@ -143,7 +158,7 @@ class Executor:
                     select(Rollout).where(Rollout.study_id == job.study_id, Rollout.index == 0)
                 ))  # fmt: skip
             rollout = session.get(Rollout, job.rollout_id)
-            if not record(session, rollout, result, relative(result.cost, reference)):
+            if not record(session, rollout, result, relative(result.cost, reference, study)):
                 return None  # another attempt stored its result first
             new_ids = advance(session, study, self.settings.max_failures)
             mine = self._claim(session, new_ids[0]) if new_ids else None

@@ -36,6 +36,8 @@ def _out(sweep: Sweep, rows: list[dict]) -> SweepOut:
         scenario=sweep.scenario,
         solvers=sweep.solvers,
         targets=sweep.targets,
+        cost_convention=sweep.cost_convention,
+        cost_weights=sweep.cost_weights,
         created_at=sweep.created_at,
         state=summary["state"],
         progress=summary["progress"],
