@@ -103,8 +103,9 @@ class OriginalBO(Solver):
 
             best = cma.fmin(None, start, ACQ_SIGMA0, options, restarts=ACQ_RESTARTS,
                             parallel_objective=lcb)[0]
-        unit = start if best is None else np.clip(best, 0.0, 1.0)
-        return [self.lower + unit * (self.upper - self.lower)]
+        unit = start if best is None else best
+        # Clipped in real units: lower + 1.0 * (upper - lower) can exceed upper by roundoff.
+        return [np.clip(self.lower + unit * (self.upper - self.lower), self.lower, self.upper)]
 
     def _to_unit(self, x: np.ndarray) -> np.ndarray:
         return (x - self.lower) / (self.upper - self.lower)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from sklearn.gaussian_process.kernels import Matern
 
-from core.solvers import OriginalBO, make_solver
+from core.solvers import OriginalBO, bo_original, make_solver
 from core.solvers.bo_original import PAR, fit_gp, lower_confidence_bound
 from core.solvers.gp_kernels import IntegerMatern
 from core.study import CONVERGED, TCOStudy, run_study
@@ -75,6 +75,19 @@ def test_the_first_ask_is_the_original_waypoint_and_later_asks_minimise_the_lcb(
     sampled = lower_confidence_bound(gp, np.random.RandomState(5).rand(2000, 3))
     assert lower_confidence_bound(gp, unit)[0] <= sampled.min() + 1e-9
     np.testing.assert_array_equal(solver.ask(), [theta])  # an ask is idempotent
+
+
+def test_an_lcb_minimum_on_the_box_corner_is_asked_inside_the_box(monkeypatch):
+    """pycma returns the unit corner exactly when the minimum lies beyond it, and
+    lower + 1.0 * (upper - lower) exceeds upper by roundoff in this box."""
+    lower = np.array([-0.0201, -0.1603, 0.38])
+    assert lower[0] + 1.0 * (UPPER[0] - lower[0]) > UPPER[0]
+    monkeypatch.setattr(bo_original.cma, "fmin", lambda *args, **kwargs: (np.ones(3),))
+    solver = make_solver("bo", lower, UPPER, THETA0, 0, preset="original")
+    solver.tell([THETA0], [1.0])
+    (theta,) = solver.ask()
+    assert (theta <= UPPER).all() and np.allclose(theta, UPPER, rtol=0, atol=1e-15)
+    solver.tell([theta], [1.5])  # the study tells it back: it must lie in the bounds
 
 
 def test_rebuilt_study_asks_exactly_what_the_live_one_asks():
