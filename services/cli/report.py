@@ -35,7 +35,8 @@ def cmd_report(args) -> int:
                                          snapshots=not args.no_snapshots)  # fmt: skip
         else:
             path = write_reaching_report(_url(args), args.sweep_id, out, _command_line(),
-                                         snapshots=not args.no_snapshots)  # fmt: skip
+                                         snapshots=not args.no_snapshots,
+                                         beside=tuple(args.beside))  # fmt: skip
     except LookupError as exc:
         raise CLIError(str(exc)) from None
     print(f"wrote {path}")
@@ -64,6 +65,8 @@ def register(subparsers) -> None:
     p.add_argument("sweep_id", type=int, nargs="?", help="reaching sweep")
     p.add_argument("--standing", type=int, nargs="+", metavar="STUDY_ID",
                    help="standing studies (each solver without and with support)")
+    p.add_argument("--beside", type=int, nargs="+", default=[], metavar="SWEEP_ID",
+                   help="reaching: sweeps to show beside SWEEP_ID (e.g. the other convention)")
     p.add_argument("--out", required=True, help="folder for README.md and the figures")
     p.add_argument("--no-snapshots", action="store_true", help="skip the MuJoCo snapshots")
     p.add_argument("--db", help="database URL (default: DATABASE_URL or the data folder)")

@@ -42,6 +42,18 @@ class SweepData:
     timing: Timing
     box: tuple[list[float] | None, list[float] | None]
     """Bounds (lower, upper) of theta, the CoM goal: those of the sweep's first study."""
+    cost_convention: str
+    cost_weights: dict[str, float]
+
+    @property
+    def bo_preset(self) -> str | None:
+        return next((r["bo_preset"] for r in self.rows if r["bo_preset"]), None)
+
+    @property
+    def label(self) -> str:
+        """`sweep 3: original costs, BO original`."""
+        preset = f", BO {self.bo_preset}" if self.bo_preset else ""
+        return f"sweep {self.id}: {self.cost_convention} costs{preset}"
 
 
 @dataclass(frozen=True)
@@ -75,7 +87,8 @@ def load_sweep(url: str, sweep_id: int) -> SweepData:
         first = next((s for s in studies if s.lower), None)
         box = (first.lower, first.upper) if first else (None, None)
         return SweepData(sweep.id, sweep.name, list(sweep.solvers), dict(sweep.targets), rows,
-                         summarize(rows, list(sweep.solvers)), timing, box)  # fmt: skip
+                         summarize(rows, list(sweep.solvers)), timing, box,
+                         sweep.cost_convention, dict(sweep.cost_weights))  # fmt: skip
 
 
 def load_studies(url: str, study_ids: list[int]) -> list[StudyData]:
@@ -93,15 +106,30 @@ def load_studies(url: str, study_ids: list[int]) -> list[StudyData]:
     return out
 
 
-def energy_shares(url: str, sweep_id: int) -> list[float]:
-    """Share of the time-averaged energy term in j_c of each study's original rollout."""
+def energy_shares(url: str, sweep_id: int) -> list[tuple[str, str | None, float]]:
+    """(solver, case, share) per study: the weighted energy term's share of its original
+    rollout's j_c (energy enters as w_e j_e / t_end under both conventions)."""
     with session_scope(url) as session:
         rows = session.execute(
-            select(Rollout.energy, Rollout.t_end, Rollout.j_c)
+            select(Study.solver, Study.case, Study.cost_weights, Rollout.energy, Rollout.t_end,
+                   Rollout.j_c)
             .join(Study, Study.id == Rollout.study_id)
             .where(Study.sweep_id == sweep_id, Rollout.index == 0, Rollout.j_c.is_not(None))
         ).all()
-    return [e / t / j for e, t, j in rows if e is not None and t and j]
+    return [(solver, case, weights.get("energy", 0.0) * e / t / j)
+            for solver, case, weights, e, t, j in rows if e is not None and t and j]
+
+
+def lowest_body_heights(url: str, study_ids: list[int]) -> list[float]:
+    """The lowest robot body height of every stored rollout of the studies that has one."""
+    with session_scope(url) as session:
+        summaries = session.scalars(select(Rollout.summary).where(
+            Rollout.study_id.in_(study_ids), Rollout.summary.is_not(None))).all()
+    return [s[LOWEST] for s in summaries if s.get(LOWEST) is not None]
+
+
+LOWEST = "lowest_body_z"
+"""The rollout summary's field of the lowest robot body height (m)."""
 
 
 ROLLOUT_COLUMNS = ("index", "generation", "theta", "state", "attempts", "j_c", "rel_total",

@@ -19,6 +19,8 @@ CASE_COLOR = {"reachable": "#2ca25f", "possibly_reachable": "#e6550d",
               "unreachable": "#de2d26", None: "#999999"}  # fmt: skip
 SOLVER_LABEL = {"bo": "BO", "cmaes": "CMA-ES"}
 SOLVER_HATCH = {"bo": "", "cmaes": "//"}
+RUN_ALPHA = (1.0, 0.45, 0.25)
+"""Bar opacity of the first, second, ... run in a comparison."""
 COMPONENTS = ("total", "energy", "goal", "tracking")
 DPI = 110
 
@@ -64,26 +66,31 @@ def targets_figure(path: Path, solvers: list[str], points: dict[str, list], box)
     return _save(fig, path)
 
 
-def case_statistics_figure(path: Path, solvers: list[str], stats: dict, seed) -> Path:
+def case_statistics_figure(path: Path, solvers: list[str], runs: list[dict],
+                           labels: list[str], seed) -> Path:
     """Seed Fig. 4: per case, mean and std of the best relative costs and of the evaluations,
-    per solver (bars), the seed's means as black diamonds. `seed(case, component, solver)`."""
-    fig, axes = plt.subplots(3, 2, figsize=(11, 9), gridspec_kw={"width_ratios": [4, 1]})
-    width = 0.8 / len(solvers)
+    one bar per solver and run (`runs`: each run's per-solver, per-case statistics), the
+    seed's means as black diamonds. `seed(case, component, solver)`."""
+    fig, axes = plt.subplots(3, 2, figsize=(12, 9.5), gridspec_kw={"width_ratios": [4, 1]})
+    bars = [(solver, k) for solver in solvers for k in range(len(runs))]
+    width = 0.8 / len(bars)
     for (ax, ax_it), case in zip(axes, CASES, strict=True):
-        for k, solver in enumerate(solvers):
-            cell = stats[solver][case]
-            for ax_, names, x0 in ((ax, COMPONENTS, 0), (ax_it, ("evaluations",), 0)):
-                xs = x0 + np.arange(len(names)) + (k - (len(solvers) - 1) / 2) * width
+        for j, (solver, k) in enumerate(bars):
+            cell = runs[k][solver][case]
+            for ax_, names in ((ax, COMPONENTS), (ax_it, ("evaluations",))):
+                xs = np.arange(len(names)) + (j - (len(bars) - 1) / 2) * width
                 means = [cell[n]["mean"] for n in names]
                 stds = [cell[n]["std"] for n in names]
                 ax_.bar(xs, [np.nan if m is None else m for m in means], width * 0.9,
                         yerr=[0 if s is None else s for s in stds], color=CASE_COLOR[case],
-                        alpha=1.0 if k == 0 else 0.6, hatch=SOLVER_HATCH.get(solver, ""),
-                        ec="k", lw=0.5, capsize=3)  # fmt: skip
-                ref = [seed(case, n, solver) for n in names]
-                ax_.scatter(xs, [np.nan if r is None else r for r in ref], marker="D", s=28,
-                            c="k", zorder=3)  # fmt: skip
-        counts = ", ".join(f"{SOLVER_LABEL.get(s, s)} {stats[s][case]['count']}" for s in solvers)
+                        alpha=RUN_ALPHA[k % len(RUN_ALPHA)], hatch=SOLVER_HATCH.get(solver, ""),
+                        ec="k", lw=0.5, capsize=2)  # fmt: skip
+                if k == 0:  # the seed's mean, once per solver, over its first run's bar
+                    ref = [seed(case, n, solver) for n in names]
+                    ax_.scatter(xs, [np.nan if r is None else r for r in ref], marker="D",
+                                s=28, c="k", zorder=3)  # fmt: skip
+        counts = "; ".join(f"{SOLVER_LABEL.get(s, s)} " + "/".join(
+            str(run[s][case]["count"]) for run in runs) for s in solvers)
         ax.set_title(f"{CASE_LABEL[case]} (targets: {counts})", fontsize=10)
         ax.axhline(1.0, color="grey", ls="--", lw=1)
         ax.set_xticks(range(len(COMPONENTS)), ["total j_c", "energy j_e", "goal j_g",
@@ -94,9 +101,11 @@ def case_statistics_figure(path: Path, solvers: list[str], stats: dict, seed) ->
             a.grid(axis="y", alpha=0.3)
     handles = [Patch(fc="w", ec="k", hatch=SOLVER_HATCH.get(s, ""), label=SOLVER_LABEL.get(s, s))
                for s in solvers]
+    handles += [Patch(fc="#888888", ec="k", alpha=RUN_ALPHA[k % len(RUN_ALPHA)], label=label)
+                for k, label in enumerate(labels)]
     handles.append(plt.Line2D([], [], marker="D", color="k", ls="", label="seed (mean)"))
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False)
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False, fontsize=9)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     return _save(fig, path)
 
 

@@ -6,8 +6,15 @@ from __future__ import annotations
 import statistics
 from pathlib import Path
 
+from core.costs import CostConvention
 from services.report import seed
-from services.report.data import SweepData, energy_shares, load_sweep, study_rollout_pair
+from services.report.data import (
+    SweepData,
+    energy_shares,
+    load_sweep,
+    lowest_body_heights,
+    study_rollout_pair,
+)
 from services.report.markdown import duration, generated_line, mean_std, num, table
 from services.report.plots import (
     CASE_LABEL,
@@ -19,30 +26,30 @@ from services.report.plots import (
 )
 from services.report.snapshots import strip
 
-IMPROVEMENT = (0.30, 0.50)
-"""The issue's goal: the possibly reachable case improves by 30-50 %."""
-
 
 def _points(data: SweepData) -> dict[str, list]:
     return {s: [((r["target_x"], r["target_y"], r["target_z"]), r["case"])
                 for r in data.rows if r["solver"] == s] for s in data.solvers}  # fmt: skip
 
 
-def run_section(data: SweepData) -> str:
-    progress, timing = data.summary["progress"], data.timing
-    per_minute = timing.rollouts / (timing.wall_s / 60) if timing.wall_s else None
-    mean_rollout = timing.rollout_wall_s / timing.rollouts if timing.rollouts else None
-    rows = [
-        ["studies", f"{progress['studies']} ({progress['done']} done, {progress['failed']} "
-                    f"failed, {progress['cancelled']} cancelled, {progress['finished']} finished)"],
-        ["targets", ", ".join(f"{k} {v}" for k, v in data.targets.items())],
-        ["solvers", ", ".join(SOLVER_LABEL.get(s, s) for s in data.solvers)],
-        ["evaluations (rollouts)", f"{timing.rollouts}"],
-        ["wall time (submitted to last result)", duration(timing.wall_s)],
-        ["rollouts per minute (all workers)", num(per_minute, 1)],
-        ["mean rollout wall time", f"{num(mean_rollout)} s"],
-    ]  # fmt: skip
-    return table(["", ""], rows)
+def run_section(runs: list[SweepData]) -> str:
+    def cells(data: SweepData) -> list[str]:
+        progress, timing = data.summary["progress"], data.timing
+        per_minute = timing.rollouts / (timing.wall_s / 60) if timing.wall_s else None
+        mean_rollout = timing.rollout_wall_s / timing.rollouts if timing.rollouts else None
+        return [f"{progress['studies']} ({progress['done']} done, {progress['failed']} failed, "
+                f"{progress['cancelled']} cancelled)",
+                ", ".join(f"{k} {v}" for k, v in data.targets.items()),
+                CostConvention(data.cost_convention, data.cost_weights).describe(),
+                data.bo_preset or "-", f"{timing.rollouts}", duration(timing.wall_s),
+                num(per_minute, 1), f"{num(mean_rollout)} s"]  # fmt: skip
+
+    names = ["studies", "targets", "costs", "BO preset", "evaluations (rollouts)",
+             "wall time (submitted to last result)", "rollouts per minute (all workers)",
+             "mean rollout wall time"]
+    columns = [cells(r) for r in runs]
+    return table(["", *(r.label for r in runs)],
+                 [[name, *(c[k] for c in columns)] for k, name in enumerate(names)])
 
 
 def partial_note(data: SweepData) -> str | None:
@@ -74,45 +81,81 @@ def share_section(data: SweepData) -> str:
     return table(header, rows)
 
 
-def statistics_section(data: SweepData) -> str:
-    stats = data.summary["solvers"]
-    header = ["case", "solver", "n", *(f"{c} (seed)" for c in COMPONENTS), "evaluations (seed)"]
+def statistics_section(runs: list[SweepData]) -> str:
+    """Per case and solver, each quantity's mean +- std: the seed's, then each run's."""
+    header = ["case", "solver", "quantity", "seed", *(r.label for r in runs)]
     rows = []
     for case in CASES:
-        for solver in data.solvers:
-            cell = stats[solver][case]
-            rows.append([
-                CASE_LABEL[case], SOLVER_LABEL.get(solver, solver), cell["count"],
-                *(f"{mean_std(cell[c])} ({num(seed.reaching_value(case, c, solver))})"
-                  for c in (*COMPONENTS, "evaluations")),
-            ])  # fmt: skip
+        for solver in runs[0].solvers:
+            cells = [r.summary["solvers"][solver][case] for r in runs]
+            rows.append([CASE_LABEL[case], SOLVER_LABEL.get(solver, solver), "targets", "-",
+                         *(c["count"] for c in cells)])
+            for quantity in (*COMPONENTS, "evaluations"):
+                rows.append(["", "", quantity, num(seed.reaching_value(case, quantity, solver)),
+                             *(mean_std(c[quantity]) for c in cells)])
     return table(header, rows)
 
 
-def checks(data: SweepData) -> list[tuple[str, bool | None, str]]:
-    """The issue's qualitative goals: (statement, held or None if no data, our numbers)."""
+def energy_section(url: str, runs: list[SweepData]) -> str:
+    """Median (range) of the energy term's share of the original rollout's j_c, per case."""
+    header = ["case", *(r.label for r in runs)]
+    shares = [energy_shares(url, r.id) for r in runs]
+    rows = []
+    for case in (*CASES, "all"):
+        cells = []
+        for found in shares:
+            values = [v for _, c, v in found if case in ("all", c)]
+            cells.append("-" if not values else f"{100 * statistics.median(values):.0f} % "
+                         f"({100 * min(values):.0f}-{100 * max(values):.0f})")
+        rows.append([CASE_LABEL.get(case, case), *cells])
+    return table(header, rows)
+
+
+REFERENCE_REACHABLE = 0.49
+"""BO's reachable best j_c under eq. 12 before this issue; the original convention's should
+lie closer to 1 (the seed's 0.98 / 0.90)."""
+SWEEP_GOAL_S = 15 * 60
+SEED_BO_EVALUATIONS = (7.5, 11.7)
+FLOOR_MARGIN = 0.005
+"""A body this far (m) below the floor is within MuJoCo's contact margin and penetration."""
+
+
+def checks(url: str, data: SweepData) -> list[tuple[str, bool | None, str]]:
+    """Issue 13's goals on a run: (statement, held or None if no data, our numbers)."""
     stats = data.summary["solvers"]
-    totals = [r["rel_total"] for r in data.rows if r["rel_total"] is not None]
-    out = [("best relative cost <= 1 everywhere", bool(totals) and max(totals) <= 1.0 + 1e-9,
-            f"max over {len(totals)} studies: {num(max(totals) if totals else None, 3)}")]
+    out = []
     for solver in data.solvers:
-        mean = stats[solver]["possibly_reachable"]["total"]["mean"]
-        gain = None if mean is None else 1.0 - mean
-        held = None if gain is None else IMPROVEMENT[0] <= gain <= IMPROVEMENT[1]
-        out.append((f"{SOLVER_LABEL.get(solver, solver)}: possibly reachable improves 30-50 %",
-                    held, f"improvement {num(None if gain is None else 100 * gain, 0)} %"))
+        for case in ("possibly_reachable", "unreachable"):
+            goal, energy = (stats[solver][case][c]["mean"] for c in ("goal", "energy"))
+            held = None if goal is None or energy is None else goal < 1.0 < energy
+            out.append((f"{SOLVER_LABEL.get(solver, solver)}, {CASE_LABEL[case]}: relative "
+                        "goal < 1 and relative energy > 1 (the seed's trade)", held,
+                        f"goal {num(goal)}, energy {num(energy)}"))
+        total = stats[solver]["reachable"]["total"]["mean"]
+        out.append((f"{SOLVER_LABEL.get(solver, solver)}, reachable: best j_c closer to 1 than "
+                    f"{REFERENCE_REACHABLE}", None if total is None else
+                    abs(1 - total) < 1 - REFERENCE_REACHABLE, f"{num(total)}"))
     if {"bo", "cmaes"} <= set(data.solvers):
+        low, high = SEED_BO_EVALUATIONS
         for case in CASES:
             bo, cma = (stats[s][case]["evaluations"]["mean"] for s in ("bo", "cmaes"))
-            held = None if bo is None or cma is None else bo < cma
-            out.append((f"{CASE_LABEL[case]}: BO converges in fewer evaluations than CMA-ES",
-                        held, f"BO {num(bo, 1)}, CMA-ES {num(cma, 1)}"))
+            held = None if bo is None or cma is None else low <= bo <= high and bo < cma
+            out.append((f"{CASE_LABEL[case]}: BO evaluations within {low}-{high} and below "
+                        "CMA-ES's", held, f"BO {num(bo, 1)}, CMA-ES {num(cma, 1)}"))
+    wall = data.timing.wall_s
+    out.append(("the sweep on 2 workers in <= 15 minutes",
+                None if wall is None else wall <= SWEEP_GOAL_S, duration(wall)))
+    heights = lowest_body_heights(url, [r["study_id"] for r in data.rows])
+    lowest = min(heights) if heights else None
+    out.append(("no body below the floor in any stored rollout",
+                None if lowest is None else lowest >= -FLOOR_MARGIN,
+                f"lowest body over {len(heights)} rollouts: {num(lowest, 4)} m"))
     return out
 
 
 def checks_section(items) -> str:
     mark = {True: "yes", False: "**no**", None: "no data"}
-    return table(["goal (issue 7)", "held", "ours"], [[s, mark[h], n] for s, h, n in items])
+    return table(["goal (issue 13)", "held", "ours"], [[s, mark[h], n] for s, h, n in items])
 
 
 def snapshot_study(data: SweepData) -> dict | None:
@@ -123,72 +166,57 @@ def snapshot_study(data: SweepData) -> dict | None:
     return min(preferred, key=lambda r: r["rel_total"], default=None)
 
 
-def cost_facts(data: SweepData, shares: list[float]) -> list[str]:
-    """What the stored costs say about the optimum: the energy term's weight in j_c and
-    where the best CoM goals sit in their box."""
-    facts = []
-    if shares:
-        facts.append(
-            f"The energy term is most of j_c here: a median {100 * statistics.median(shares):.0f} "
-            f"% of the original rollout's j_c over {len(shares)} studies (range "
-            f"{100 * min(shares):.0f}-{100 * max(shares):.0f} %), so the optimizer mostly "
-            "lowers the torques, and the reachable targets, whose original already attains "
-            "them, still improve a lot.")  # fmt: skip
-    _, upper = data.box
-    best = [r["best_theta"] for r in data.rows if r["best_theta"] and r["best_index"]]
-    if upper is not None and best:
-        top = sum(t[2] >= upper[2] - 0.005 for t in best)
-        facts.append(
-            f"{top} of {len(best)} improved CoM goals lie within 5 mm of the box's top "
-            f"(z = {upper[2]:.2f} m, the straightest legs the bounds allow).")
-    return facts
-
-
-def comparison(data: SweepData, items, shares: list[float]) -> str:
+def comparison(items) -> str:
     held = [s for s, h, _ in items if h]
     missed = [f"{s} ({n})" for s, h, n in items if h is False]
-    text = [f"Where we agree with the seed: {'; '.join(held) or 'nowhere yet'}."]
+    text = [f"Goals held: {'; '.join(held) or 'none'}."]
     if missed:
-        text.append(f"Where we differ: {'; '.join(missed)}.")
-    text += cost_facts(data, shares)
+        text.append(f"Not held: {'; '.join(missed)}.")
     text.append(
         "Why numbers may differ: the seed ran OCRA's controller in Gazebo/ODE; we run a "
-        "re-implemented weighted QP (ProxSuite) on MuJoCo with our own contact model, box "
-        "soles and torque limits as constraints, so the same CoM goal does not give the same "
-        "rollout. The cases themselves depend on that: a target the seed's robot could just "
-        "reach may be a near miss here and the reverse, which moves targets between cases and "
-        "changes every per-case mean. The seed's values were read off its bar charts and "
-        "its target count per case is not given, so agreement is judged qualitatively."
-    )
+        "re-implemented weighted QP (ProxSuite) on MuJoCo with our own contact model and "
+        "torque limits as constraints, so the same CoM goal does not give the same rollout. "
+        "The cases themselves depend on that: a target the seed's robot could just reach may "
+        "be a near miss here and the reverse, which moves targets between cases and changes "
+        "every per-case mean. The seed's values were read off its bar charts and its target "
+        "count per case is not given, so agreement is judged qualitatively. results/README.md "
+        "says where and why we differ.")
     return "\n\n".join(text)
 
 
 def write_reaching_report(url: str, sweep_id: int, out: Path, command: str,
-                          snapshots: bool = True) -> Path:
-    """Write `out`/README.md and its figures for sweep `sweep_id`; returns the markdown path."""
+                          snapshots: bool = True, beside: tuple[int, ...] = ()) -> Path:
+    """Write `out`/README.md and its figures for sweep `sweep_id`, with the sweeps `beside`
+    in every comparison (e.g. the same sweep under the other cost convention)."""
     out.mkdir(parents=True, exist_ok=True)
     data = load_sweep(url, sweep_id)
-    stats = data.summary["solvers"]
+    runs = [data, *(load_sweep(url, i) for i in beside)]
     targets_figure(out / "reaching_targets.png", data.solvers, _points(data), data.box)
-    case_statistics_figure(out / "reaching_case_statistics.png", data.solvers, stats,
+    case_statistics_figure(out / "reaching_case_statistics.png", data.solvers,
+                           [r.summary["solvers"] for r in runs], [r.label for r in runs],
                            seed.reaching_value)  # fmt: skip
-    items = checks(data)
+    items = checks(url, data)
     parts = [
         f"# Reaching sweep {data.id}: {data.name}", generated_line(command),
-        *filter(None, [partial_note(data)]),
-        "## Run", run_section(data),
+        *filter(None, [partial_note(r) for r in runs]),
+        "## Runs", run_section(runs),
         "## Targets by case (seed Fig. 3a)",
-        "A target is *reachable* when the original rollout attains it (hand within 3 cm), "
-        "*possibly reachable* when only the optimized one does, *unreachable* otherwise. "
-        "The dashed box is the CoM goal's range (the feet's support area, z in the bounds).",
+        f"Of {data.label}. A target is *reachable* when the original rollout attains it (hand "
+        "within 3 cm), *possibly reachable* when only the optimized one does, *unreachable* "
+        "otherwise. The dashed box is the CoM goal's range (the feet's support area, z in the "
+        "bounds).",
         "![targets](reaching_targets.png)", share_section(data),
         "## Best relative costs and evaluations per case (seed Fig. 4)",
         "Mean ± standard deviation over the targets of each case of the best rollout's costs "
-        "relative to the original rollout's (eq. 13, per component), and of the evaluations "
-        "each study ran (the original included); the seed's means in parentheses and as black "
-        "diamonds.",
-        "![case statistics](reaching_case_statistics.png)", statistics_section(data),
-        "## Goals", checks_section(items),
+        "relative to the original rollout's (eq. 13, and each term as it enters j_c under the "
+        "run's convention), and of the evaluations each study ran (the original included); "
+        "the seed's means beside them, and as black diamonds in the figure.",
+        "![case statistics](reaching_case_statistics.png)", statistics_section(runs),
+        "## Energy's share of the original's j_c",
+        "The weighted energy term's share of each study's original rollout's j_c, median "
+        "(range) over the studies of each case (BO's and CMA-ES's alike).",
+        energy_section(url, runs),
+        f"## Goals ({data.label})", checks_section(items),
     ]  # fmt: skip
     pick = snapshot_study(data) if snapshots else None
     if pick is not None:
@@ -207,8 +235,7 @@ def write_reaching_report(url: str, sweep_id: int, out: Path, command: str,
             f"{num(best.rel_total, 3)}.",
             "![snapshots](reaching_snapshots.png)",
         ]  # fmt: skip
-    shares = energy_shares(url, sweep_id)
-    parts += ["## Comparison with the seed", comparison(data, items, shares)]
+    parts += ["## Comparison with the seed", comparison(items)]
     path = out / "README.md"
     path.write_text("\n\n".join(parts) + "\n")
     return path

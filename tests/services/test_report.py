@@ -16,7 +16,7 @@ import pytest
 from sqlalchemy import select
 
 from services.cli import main
-from services.report import snapshots
+from services.report import seed, snapshots
 from services.report.markdown import mean_std, num
 from services.settings import Settings
 from services.store.db import session_scope
@@ -56,21 +56,25 @@ def run(tmp_path_factory):
     upgrade(url)
     settings = Settings(data_dir=folder, database_url=url)
     executor = Executor(settings, Dispatcher(make_celery(settings)))
+    reaching, sweep_ids = [], []
     with session_scope(url, write=True) as session:
-        sweep = create_sweep(session, name="one target", scenario="reaching",
-                             solvers=["bo", "cmaes"], targets={"kind": "list", "n": 1})
-        reaching = [create_study(session, sweep_id=sweep.id, name=f"reach {s}",
-                                 scenario="reaching", params={"target": TARGET}, solver=s,
-                                 solver_options={}, seed=0, budget=3).id
-                    for s in ("bo", "cmaes")]
+        for convention, options in (("original", {"preset": "original"}), ("paper", {})):
+            sweep = create_sweep(session, name=f"one target, {convention}", scenario="reaching",
+                                 solvers=["bo", "cmaes"], targets={"kind": "list", "n": 1},
+                                 cost_convention=convention)
+            reaching += [create_study(session, sweep_id=sweep.id, name=f"reach {s}",
+                                      scenario="reaching", params={"target": TARGET}, solver=s,
+                                      solver_options=options if s == "bo" else {}, seed=0,
+                                      budget=3, cost_convention=convention).id
+                         for s in ("bo", "cmaes")]
+            sweep_ids.append(sweep.id)
         standing = [create_study(session, name=f"stand {support}", scenario="standing",
                                  params={"support": support}, solver="bo", solver_options={},
                                  seed=0, budget=2).id
                     for support in (False, True)]
-        sweep_id = sweep.id
     for study_id in reaching + standing:
         drive(executor, study_id)
-    return url, sweep_id, standing
+    return url, sweep_ids, standing
 
 
 @pytest.fixture
@@ -88,24 +92,35 @@ def _row(markdown: str, *cells: str) -> str:
 
 
 def test_reaching_report_holds_the_stored_numbers(run, tmp_path, small_snapshots):
-    url, sweep_id, _ = run
+    """The original-convention sweep with the paper-convention one beside it: per case and
+    solver, the seed's mean, then each sweep's, as stored."""
+    url, (sweep_id, other_id), _ = run
     out = tmp_path / "reaching"
-    assert main(["report", str(sweep_id), "--out", str(out), "--db", url]) == 0
+    assert main(["report", str(sweep_id), "--beside", str(other_id), "--out", str(out),
+                 "--db", url]) == 0  # fmt: skip
     for name in ("README.md", "reaching_targets.png", "reaching_case_statistics.png",
                  "reaching_snapshots.png"):
         assert (out / name).stat().st_size > 1000, name
     text = (out / "README.md").read_text()
+    labels = [f"sweep {sweep_id}: original costs, BO original", f"sweep {other_id}: paper costs, BO skopt"]
+    assert f"| case | solver | quantity | seed | {labels[0]} | {labels[1]} |" in text
     with session_scope(url) as session:
-        rows = study_table(session, sweep_id)
-    stats = summarize(rows, ["bo", "cmaes"])["solvers"]
-    for row in rows:
+        tables = [study_table(session, i) for i in (sweep_id, other_id)]
+    stats = [summarize(rows, ["bo", "cmaes"])["solvers"] for rows in tables]
+    lines = text.splitlines()
+    for row in tables[0]:
         label = {"bo": "BO", "cmaes": "CMA-ES"}[row["solver"]]
         case = row["case"].replace("_", " ")
-        line = _row(text, case, label, "1")
-        cell = stats[row["solver"]][row["case"]]
-        assert mean_std(cell["total"]) in line and mean_std(cell["evaluations"]) in line
-        assert f"{mean_std(cell['total'])} (" in line  # the seed's value beside ours
-    assert f"| evaluations (rollouts) | {sum(r['evaluations'] for r in rows)} |" in text
+        start = lines.index(_row(text, case, label, "targets"))
+        block = lines[start:start + 6]
+        cells = [s[row["solver"]][row["case"]] for s in stats]
+        total = next(line for line in block if line.startswith("|  |  | total |"))
+        assert total.endswith(f"| {mean_std(cells[0]['total'])} | {mean_std(cells[1]['total'])} |")
+        assert f"| {num(seed.reaching_value(row['case'], 'total', row['solver']))} |" in total
+    assert f"| evaluations (rollouts) | {sum(r['evaluations'] for r in tables[0])} |" in text
+    assert "original cost convention (tracking 1, goal 1, energy 1)" in text
+    assert "## Energy's share of the original's j_c" in text
+    assert "no body below the floor in any stored rollout" in text
     assert "![snapshots](reaching_snapshots.png)" in text
     assert iio.imread(out / "reaching_snapshots.png").std() > 10
 
@@ -136,7 +151,7 @@ def test_standing_report_holds_the_stored_numbers(run, tmp_path, small_snapshots
 
 
 def test_report_errors_are_one_line(run, tmp_path, capsys):
-    url, sweep_id, standing = run
+    url, (sweep_id, _), standing = run
     assert main(["report", "999", "--out", str(tmp_path), "--db", url]) == 2
     assert "no sweep 999" in capsys.readouterr().err
     assert main(["report", str(sweep_id), "--standing", "1", "--out", str(tmp_path)]) == 2
