@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# The runs behind results/: through one embedded stack (`tcopt up`, 2 workers), one after the
+# other so that each wall time is its own: the four sit-to-stand studies (original cost
+# convention, BO's original preset), the 100-target reaching sweep under the original
+# conventions, then under the paper's (eq. 12, BO's skopt preset); then the reports.
+# Usage: results/runs/reproduce.sh [DATA_DIR]   (from the checkout, after `make`)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+export TCOPT_DATA_DIR=${1:-/tmp/tcopt-results} MUJOCO_GL=osmesa
+export TCOPT_API_URL=http://127.0.0.1:8712
+PATH="$PWD/.venv/bin:$PATH"
+runs=results/runs
+mkdir -p "$TCOPT_DATA_DIR"
+
+tcopt up --workers 2 --port 8712 --no-dashboard > "$TCOPT_DATA_DIR/up.log" 2>&1 &
+stack=$!
+trap 'kill -INT $stack 2>/dev/null; kill $sampler 2>/dev/null; wait $stack 2>/dev/null' EXIT
+until curl -sf "$TCOPT_API_URL/health" > /dev/null; do sleep 1; done
+while true; do echo "$(date -u +%T) $(cut -d' ' -f1-3 /proc/loadavg)"; sleep 30; done \
+    > "$runs/load.log" &
+sampler=$!
+
+stamp() { echo "$(date -u +%T) $*" | tee -a "$runs/timeline.log"; }
+: > "$runs/timeline.log"
+scoring=(--cost-convention original)
+for solver in bo cmaes; do
+    preset=(); [ "$solver" = bo ] && preset=(--bo-preset original)
+    for support in "" --support; do
+        stamp "standing $solver ${support:-without support}"
+        tcopt submit standing --solver "$solver" $support "${scoring[@]}" "${preset[@]}" \
+            --name "standing $solver${support:+ support}" --follow
+    done
+done
+stamp "reaching sweep, original conventions"
+tcopt sweep reaching --targets original --solvers bo,cmaes --cost-convention original \
+    --bo-preset original --name "original conventions" --follow
+stamp "reaching sweep, paper conventions"
+tcopt sweep reaching --targets original --solvers bo,cmaes --cost-convention paper \
+    --name "paper conventions" --follow
+stamp "done"
+
+tcopt report 1 --beside 2 --out results/reaching
+tcopt export 1 --format csv --out results/reaching/export.csv
+tcopt export 2 --format csv --out results/reaching/export_paper.csv
+tcopt report --standing 1 2 3 4 --out results/standing
