@@ -1,32 +1,30 @@
 # The two commands of the README: `make demo` and `make test`. Both build .venv from nothing.
+# Installing tcopt (`pip install -e '.[dev]'`) is the package build, which compiles the rollout
+# loop (core/native, CMakeLists.txt; ~3 min): it runs again when its sources change.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= osmesa
 
-.PHONY: demo test lint native system-deps clean
+.PHONY: demo test lint system-deps clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml CMakeLists.txt core/native/rollout.cpp
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
+	@echo "make: installing tcopt into $(VENV) (compiles the rollout loop: ~3 min)"
 	$(BIN)/pip install -q -e '.[dev]'
 	touch $(STAMP)
-
-# The compiled rollout loop (core/native/rollout.cpp, ~3 min the first time; then only when the
-# source changed).
-native: $(STAMP)
-	$(BIN)/python -m core.native.build
 
 # Offscreen rendering (libosmesa6) and the browser of the dashboard tests (chromium).
 system-deps:
 	@if ! command -v chromium >/dev/null || ! ldconfig -p | grep -q libOSMesa; then \
 		apt-get update -qq && apt-get install -y -qq chromium libosmesa6 >/dev/null; fi
 
-demo: native
+demo: $(STAMP)
 	$(BIN)/tcopt demo
 
-test: native system-deps
+test: $(STAMP) system-deps
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
@@ -34,4 +32,4 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf $(VENV) .pytest_cache core/native/_rollout*.so
+	rm -rf $(VENV) .pytest_cache

@@ -184,7 +184,7 @@ def _outcome(summary: dict) -> str:
 
 
 def run_bench(args) -> int:
-    from bench.control_tick import main as control_bench
+    from core.bench.control_tick import main as control_bench
 
     argv = ["--seconds", str(args.seconds), "--rate", str(args.rate), "--repeats",
             str(args.repeats)]

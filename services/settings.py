@@ -53,7 +53,9 @@ class Settings(BaseSettings):
 
     @property
     def broker(self) -> str:
-        return self.broker_url or "filesystem://"
+        # The host means nothing to the filesystem transport, but without one kombu warns
+        # ("No hostname was supplied") on every connection: once per task in a worker's log.
+        return self.broker_url or "filesystem://localhost"
 
     @property
     def broker_folder(self) -> Path:

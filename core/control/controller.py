@@ -150,7 +150,7 @@ class WholeBodyController:
         self.build()
         return self.solve()
 
-    # The three stages of a tick, public so that bench/control_tick.py can time each.
+    # The three stages of a tick, public so that core/bench/control_tick.py can time each.
     def update(self, q: np.ndarray, v: np.ndarray) -> None:
         """Rigid-body terms for (q, v); the QP is reallocated if the active contacts changed."""
         if self._layout != tuple(c.active for c in self.contacts):

@@ -7,5 +7,6 @@ the rest (py-spy, results/README.md). `CompiledRollout` takes the scenario's own
 equations in C++: the tick of `core.control.controller.WholeBodyController` and the loop of
 `Scenario.run`, calling Pinocchio, ProxSuite and MuJoCo directly. The Python loop stays the
 reference (and runs the momentum controller); tests/core/test_native.py holds the two equal.
-Built by `python -m core.native.build` (the Makefile does it).
+Built by the package build (CMakeLists.txt, scikit-build-core): `pip install` compiles it;
+`loading.available()` says whether it can run here.
 """

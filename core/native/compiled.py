@@ -9,13 +9,8 @@ from core.control.controller import WholeBodyController
 from core.control.limits import LIMIT_HORIZON
 from core.control.tasks import CoMTask, FrameOrientationTask, FramePositionTask, PostureTask, Task
 from core.costs import SAMPLE_PERIOD
+from core.native.loading import compiled_module
 from core.trajectory import Trajectory
-
-try:
-    from core.native import _rollout
-except ImportError as exc:  # pragma: no cover - the Makefile builds it
-    raise ImportError("the compiled rollout is not built: run `make native` "
-                      "(or `.venv/bin/python -m core.native.build`)") from exc
 
 KINDS = {CoMTask: 0, FramePositionTask: 1, FrameOrientationTask: 2, PostureTask: 3}
 """Task kinds as rollout.cpp numbers them."""
@@ -32,6 +27,9 @@ class CompiledRollout:
         name_of = {id(task): name for name, task in tasks.items()}
         self.names = [name_of[id(task)] for task in self.tasks]
         self.contacts: list[Contact] = list(ctrl.contacts)
+        _rollout = compiled_module()
+        if _rollout is None:
+            raise RuntimeError("the compiled rollout loop cannot run here (see the warning)")
         self.controller = _rollout.Controller(
             robot.model.saveToString(), robot.damping, robot.effort_limit, robot.lower,
             robot.upper, robot.velocity_limit, LIMIT_HORIZON, ctrl.eps_abs, ctrl.max_iter)

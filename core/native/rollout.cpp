@@ -541,6 +541,16 @@ class Loop {
 };
 
 PYBIND11_MODULE(_rollout, m) {
+  // The versions compiled against, which core/native/loading.py compares with the running ones.
+  m.def("built_with", [] {
+    py::dict versions;
+    versions["pinocchio"] = PINOCCHIO_VERSION;
+    versions["proxsuite"] = PROXSUITE_VERSION;
+    versions["mujoco"] = mjVERSION_HEADER;
+    versions["eigen"] = std::to_string(EIGEN_WORLD_VERSION) + "." +
+                        std::to_string(EIGEN_MAJOR_VERSION) + "." + std::to_string(EIGEN_MINOR_VERSION);
+    return versions;
+  });
   m.doc() = "Compiled weighted-QP control tick and rollout loop (see core/native/__init__.py).";
   py::class_<Controller>(m, "Controller")
       .def(py::init<const std::string&, const Vec&, const Vec&, const Vec&, const Vec&,

@@ -20,6 +20,7 @@ from core.control.contacts import Contact
 from core.control.controller import WholeBodyController
 from core.control.momentum import MomentumController
 from core.control.tasks import Task
+from core.native.loading import available as compiled_loop_available
 from core.robot.model import RobotModel
 from core.rollout import Recorder, Rollout, costs_from_series
 from core.sim.scene import TIMESTEP
@@ -73,7 +74,8 @@ class Scenario:
     cost_tasks: tuple[str, ...] = ()
     compiled = True
     """Run weighted-QP rollouts in the compiled loop (core.native); False runs the Python
-    reference loop (the momentum controller always does)."""
+    reference loop (the momentum controller always does, and so does every rollout where
+    core.native.loading refuses the compiled module). The summary's "loop" says which ran."""
     visual = True
     """Keep the robot's meshes in the MuJoCo scene, for rendering. Set it to False before the
     first rollout to simulate without them (the same physics, ~50 MB less per scenario)."""
@@ -176,7 +178,9 @@ class Scenario:
         sim.reset(setup.q0)
         self.reset_controller(setup)
         started = time.perf_counter()
-        if self.compiled and isinstance(ctrl, WholeBodyController):
+        compiled = (self.compiled and isinstance(ctrl, WholeBodyController)
+                    and compiled_loop_available())
+        if compiled:
             run = self._run_compiled(setup, trajectories, t_limit, should_stop)
         else:
             run = self._run_python(setup, trajectories, t_limit, should_stop)
@@ -189,6 +193,7 @@ class Scenario:
         summary = {
             "scenario": self.name,
             "controller": self.controller,
+            "loop": "compiled" if compiled else "python",
             "theta": theta.tolist(),
             "fell": run.fell,
             "fall_time": run.fall_time,

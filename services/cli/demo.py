@@ -3,6 +3,8 @@
 Starts the stack on the embedded default, submits a small reaching sweep (a few of the
 seed's original targets, both solvers), prints where to look (API, dashboard, token), follows
 the sweep to its end and prints its summary: the seed's Fig. 4 numbers for these targets.
+Then it keeps the stack up, so that a newcomer ends up looking at the finished sweep in the
+dashboard, until Ctrl-C; `--exit` stops at the end instead (scripts, tests).
 """
 
 from __future__ import annotations
@@ -47,10 +49,23 @@ def cmd_demo(args) -> int:
         done = follow(api, f"/sweeps/{sweep['id']}", sweep=True)
         print("\n".join(sweep_lines(done)))
         print(f"tcopt demo: export with  tcopt export {sweep['id']} --format csv")
-        if args.keep:
-            print("tcopt demo: still running for the dashboard; Ctrl-C stops everything")
+        if not args.exit:
+            print(what_to_open(stack.dashboard_url, sweep["id"]))
             run_until_interrupted(stack)
     return 0
+
+
+def what_to_open(dashboard_url: str | None, sweep_id: int) -> str:
+    """The closing lines: where the finished sweep is to be seen."""
+    if dashboard_url is None:
+        return "tcopt demo: the API stays up; Ctrl-C stops everything"
+    return "\n".join([
+        f"tcopt demo: done. Open {dashboard_url} in a browser: it shows the newest entry, this",
+        f"  sweep ('sweep {sweep_id}' in the 'Open' menu): its targets coloured by case and both",
+        "  solvers' per-case costs. Pick one of its studies for the cost of every evaluation",
+        "  and the robot's 3-D replay.",
+        "tcopt demo: the stack stays up for the dashboard; Ctrl-C stops everything",
+    ])
 
 
 def register(subparsers) -> None:
@@ -58,5 +73,7 @@ def register(subparsers) -> None:
     stack_options(p, workers=2)
     p.add_argument("--targets", type=int, default=3, help="first N original targets (3)")
     p.add_argument("--budget", type=int, default=20, help="evaluations per study (20)")
-    p.add_argument("--keep", action="store_true", help="keep the stack up after the sweep")
+    p.add_argument("--exit", action="store_true",
+                   help="stop the stack when the sweep ends (default: keep it up for the "
+                        "dashboard until Ctrl-C)")
     p.set_defaults(func=cmd_demo)

@@ -16,13 +16,15 @@ from sqlalchemy.engine import make_url
 
 from services.store.db import get_engine, is_sqlite
 
-ROOT = Path(__file__).resolve().parents[2]
+MIGRATIONS = Path(__file__).resolve().with_name("migrations")
+"""Inside the package, so that an installed tcopt migrates its database (alembic.ini, at the
+repository's root, points the `alembic` command of a checkout here)."""
 _ADVISORY_KEY = 0x7C0F7  # any constant shared by all tcopt processes
 
 
 def alembic_config() -> Config:
-    config = Config(str(ROOT / "alembic.ini"))
-    config.set_main_option("script_location", str(ROOT / "migrations"))
+    config = Config()
+    config.set_main_option("script_location", str(MIGRATIONS))
     return config
 
 

@@ -76,10 +76,13 @@ def test_environment_configures_the_scale_out_deployment(compose):
 
 
 def test_dockerfile_copies_what_exists():
+    """The build stage copies what the package build needs from the checkout; the runtime
+    stage installs the wheel it made."""
     text = (ROOT / "Dockerfile").read_text()
-    copied = [p for line in text.splitlines() if line.startswith("COPY ")
+    copied = [p for line in text.splitlines()
+              if line.startswith("COPY ") and "--from=" not in line
               for p in line.split()[1:-1]]  # fmt: skip
-    assert {"core", "services", "migrations", "alembic.ini", "pyproject.toml"} <= set(copied)
+    assert {"core", "services", "CMakeLists.txt", "pyproject.toml", "README.md"} <= set(copied)
     for path in copied:
         assert (ROOT / path).exists(), path
-    assert "pip install" in text and "USER tcopt" in text
+    assert "pip wheel" in text and "pip install" in text and "USER tcopt" in text

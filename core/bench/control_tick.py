@@ -7,7 +7,7 @@ is given for this loop (the Python controller, stage by stage) and for the defau
 rollout (`Scenario.run` at the default control rate, which also records and checks for falls),
 the figure the sweeps live by: in the compiled loop (core.native) and in the Python one.
 
-Run: .venv/bin/python -m bench.control_tick [--json]   (or `tcopt bench control`)
+Run: `tcopt bench control [--json]` (or python -m core.bench.control_tick)
 """
 
 from __future__ import annotations
