@@ -60,10 +60,10 @@ def what_to_open(dashboard_url: str | None, sweep_id: int) -> str:
     if dashboard_url is None:
         return "tcopt demo: the API stays up; Ctrl-C stops everything"
     return "\n".join([
-        f"tcopt demo: done. Open {dashboard_url} in a browser: it shows the newest entry, this",
-        f"  sweep ('sweep {sweep_id}' in the 'Open' menu): its targets coloured by case and both",
-        "  solvers' per-case costs. Pick one of its studies for the cost of every evaluation",
-        "  and the robot's 3-D replay.",
+        f"tcopt demo: done. Open {dashboard_url} in a browser: it shows the newest entry,",
+        f"  'sweep {sweep_id}' of its 'Open' menu: the targets coloured by case and both solvers'",
+        "  per-case costs. Pick one of its studies for the cost of every evaluation and the",
+        "  robot's 3-D replay.",
         "tcopt demo: the stack stays up for the dashboard; Ctrl-C stops everything",
     ])
 

@@ -27,8 +27,9 @@ GRACE_S = 20.0
 
 
 def worker_command(index: int, concurrency: int) -> list[str]:
+    """A Celery worker that prints only what is wrong (--quiet: no banner; WARNING logs)."""
     return [
-        sys.executable, "-m", "celery", "-A", "services.worker.app", "worker",
+        sys.executable, "-m", "celery", "--quiet", "-A", "services.worker.app", "worker",
         "--loglevel=WARNING", f"--concurrency={concurrency}", "-n", f"worker{index}@%h",
         "--without-gossip", "--without-mingle", "--without-heartbeat",
     ]  # fmt: skip

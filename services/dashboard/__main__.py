@@ -7,6 +7,8 @@ database is DATABASE_URL, else the embedded SQLite of the data folder (services.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import logging
 import signal
 import threading
@@ -24,7 +26,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--poll", type=float, default=POLL_S, help="seconds between reads")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    dashboard = Dashboard(args.database_url, args.host, args.port, args.poll)
+    logging.getLogger("websockets").setLevel(logging.WARNING)  # "server listening", "closed"
+    with contextlib.redirect_stdout(io.StringIO()):  # viser's address panel: ours is below
+        dashboard = Dashboard(args.database_url, args.host, args.port, args.poll)
     dashboard.start()
     print(f"tcopt dashboard on http://{args.host}:{dashboard.port} (no login: keep it local)",
           flush=True)  # fmt: skip
@@ -32,7 +36,8 @@ def main(argv: list[str] | None = None) -> None:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     stop.wait()
-    dashboard.stop()
+    with contextlib.redirect_stdout(io.StringIO()):  # viser's "Server stopped"
+        dashboard.stop()
 
 
 if __name__ == "__main__":

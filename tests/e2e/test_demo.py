@@ -43,9 +43,11 @@ def test_demo_ends_on_the_dashboard_until_ctrl_c(tmp_path):
     output = "".join(lines) + rest
     assert demo.returncode == 0, output
     assert f"Open http://127.0.0.1:{dashboard} in a browser" in output
-    assert "'sweep 1' in the 'Open' menu" in output and "stopping" in output
-    assert all(line.startswith(("tcopt", "  ", "bo ", "cmaes ", "solver")) or not line.strip()
-               for line in output.splitlines()), output  # fmt: skip
+    assert "'sweep 1' of its 'Open' menu" in output and "stopping" in output
+    quiet = ("warning", "error", "traceback", "no hostname", "superuser", "rollout loop")
+    assert not [line for line in output.splitlines()
+                if any(word in line.lower() for word in quiet)], output  # fmt: skip
+    assert "viser" not in output and "[queues]" not in output and "[config]" not in output
     for pid in children:
         assert not os.path.exists(f"/proc/{pid}") or _zombie(pid), pid
 
