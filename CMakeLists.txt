@@ -36,7 +36,7 @@ endif()
 
 pybind11_add_module(_rollout MODULE core/native/rollout.cpp)
 target_include_directories(_rollout SYSTEM PRIVATE "${PROXSUITE_INCLUDE_DIR}" "${MUJOCO_DIR}/include")
-target_link_libraries(_rollout PRIVATE pinocchio::pinocchio_headers "${MUJOCO_LIBRARY}")
+target_link_libraries(_rollout PRIVATE pinocchio::pinocchio_default "${MUJOCO_LIBRARY}")
 # The installed module finds libmujoco and Boost where pip puts their packages, beside core/:
 # site-packages/core/native/_rollout*.so -> site-packages/{mujoco,cmeel.prefix/lib}.
 set_target_properties(_rollout PROPERTIES

@@ -21,8 +21,9 @@ system-deps:
 	@if ! command -v chromium >/dev/null || ! ldconfig -p | grep -q libOSMesa; then \
 		apt-get update -qq && apt-get install -y -qq chromium libosmesa6 >/dev/null; fi
 
+# DEMO_ARGS=--exit stops the stack when the sweep ends (scripts); without it, Ctrl-C does.
 demo: $(STAMP)
-	$(BIN)/tcopt demo
+	$(BIN)/tcopt demo $(DEMO_ARGS)
 
 test: $(STAMP) system-deps
 	$(BIN)/ruff check .

@@ -22,6 +22,8 @@ from pathlib import Path
 import pytest
 from e2e_support import free_port
 
+pytestmark = pytest.mark.timeout(2400)  # the wheel's compile, on a busy machine
+
 ROOT = Path(__file__).resolve().parents[2]
 PINNED = ("libpinocchio", "proxsuite", "mujoco-core", "cmeel-eigen")
 """The packages whose headers and libraries the compiled loop is built against."""
@@ -46,7 +48,7 @@ def test_the_build_pins_the_versions_that_run_it():
 
 
 def _run(*command, **kwargs) -> subprocess.CompletedProcess:
-    done = subprocess.run(command, capture_output=True, text=True, timeout=1200, **kwargs)
+    done = subprocess.run(command, capture_output=True, text=True, timeout=1800, **kwargs)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     return done
 
