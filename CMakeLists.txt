@@ -18,14 +18,16 @@ function(python_output variable code)
   set(${variable} "${out}" PARENT_SCOPE)
 endfunction()
 
-# Located through the build environment's packages, without importing them (MuJoCo's
-# __init__ would load its renderers).
-python_output(CMEEL_PREFIX "import cmeel.env; print(cmeel.env.paths_cmd('cmake'))")
+# Located through the build environment's packages (the first on its path, as Python imports
+# them), without importing MuJoCo, whose __init__ would load its renderers.
+python_output(CMEEL_PREFIX
+  "import cmeel.env, os; print(cmeel.env.paths_cmd('cmake').split(os.pathsep)[0])")
 python_output(MUJOCO_DIR
   "import importlib.util; print(importlib.util.find_spec('mujoco').submodule_search_locations[0])")
 list(PREPEND CMAKE_PREFIX_PATH "${CMEEL_PREFIX}")
 
-# Pinocchio's headers target carries its compile definitions, Eigen and Boost.Serialization.
+# Pinocchio's library target brings its compile definitions, Eigen and Boost.Serialization,
+# and its algorithms instantiated for double (libpinocchio_default), not compiled again here.
 find_package(pinocchio CONFIG REQUIRED)
 find_path(PROXSUITE_INCLUDE_DIR proxsuite/proxqp/dense/dense.hpp
           PATHS "${CMEEL_PREFIX}/include" NO_DEFAULT_PATH REQUIRED)
@@ -37,7 +39,8 @@ endif()
 pybind11_add_module(_rollout MODULE core/native/rollout.cpp)
 target_include_directories(_rollout SYSTEM PRIVATE "${PROXSUITE_INCLUDE_DIR}" "${MUJOCO_DIR}/include")
 target_link_libraries(_rollout PRIVATE pinocchio::pinocchio_default "${MUJOCO_LIBRARY}")
-# The installed module finds libmujoco and Boost where pip puts their packages, beside core/:
+# The installed module finds libmujoco, Pinocchio's and Boost's libraries where pip puts their
+# packages, beside core/:
 # site-packages/core/native/_rollout*.so -> site-packages/{mujoco,cmeel.prefix/lib}.
 set_target_properties(_rollout PROPERTIES
   INSTALL_RPATH "$ORIGIN/../../mujoco;$ORIGIN/../../cmeel.prefix/lib")
