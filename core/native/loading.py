@@ -19,8 +19,8 @@ from types import ModuleType
 log = logging.getLogger("tcopt.native")
 
 FIX = ("rollouts run in the Python loop (about 2x slower); to fix it, reinstall tcopt "
-       "(`pip install <tcopt checkout or wheel>`, or `make` in a checkout), which installs "
-       "the library versions it pins and builds the loop against them")
+       "(`pip install <tcopt checkout or wheel>`, with -e for a checkout you edit), which "
+       "brings back the library versions it pins and builds the loop against them")
 
 
 def running_versions() -> dict[str, object]:

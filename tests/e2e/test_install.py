@@ -3,7 +3,7 @@ package build that compiles the rollout loop) goes into a fresh virtual environm
 dependencies and nothing else, and `tcopt simulate` and `tcopt demo` run there, outside the
 checkout, with their rollouts in the compiled loop.
 
-The slowest test of the suite (~6 min: the wheel's compile, then the dependencies from pip's
+The slowest test of the suite (one more compile of the loop, then the dependencies from pip's
 cache); `pip install -e .` is what `make` does for the rest of the suite, whose
 test_native_loading checks the same of it.
 """
