@@ -1,6 +1,7 @@
 """Weighted whole-body QP over x = (qdd, f), torques rebuilt from the dynamics (TSID's layout).
 
     min  sum_i w_i ||J_i qdd + Jdot_i v - a_des_i||^2 + eps_q ||qdd||^2 + eps_f ||f||^2
+         + eps_tau ||tau||^2
     s.t. M_b qdd + h_b = F_b f                       floating-base dynamics (6 rows)
          J_c qdd + Jdot_c v = -k v_c                 contacts held (6 per foot, held axes per
                                                      point)
@@ -8,6 +9,8 @@
          D f <= 0                                    linearised friction cones
          qdd_min <= qdd_j <= qdd_max                 joint position/velocity limits (box)
     tau = M_j qdd + h_j - F_j f,  F = J_points^T (generalised force of the point forces)
+
+The torque term is eps_tau ||C_tau x + h_j||^2 with C_tau = [M_j, -F_j] (REG_TAU says why).
 
 ProxSuite's dense solver is allocated once per active contact set, updated in place every tick
 and warm-started from the previous solution.
@@ -28,6 +31,17 @@ from core.robot.model import RobotModel
 
 INF = 1e20
 REG_QDD, REG_FORCE = 1e-7, 1e-9
+REG_TAU = 1e-7
+"""Weight of ||tau||^2 in the QP. The tasks fix qdd only; the point forces are chosen by the
+regularisers alone, and with eps_f ||f||^2 alone they are the least-norm ones: no tangential
+forces, normal forces spread evenly, which loads the two legs unevenly (the right hip and knee
+hold the upper body alone; the least-torque forces pull the feet against each other and move
+each foot's centre of pressure, so both legs share it): in a reaching rollout 21 % of the
+energy was this (results/energy). The original's QP, over (qdd, tau, f), had 1e-8 on tau; here
+ProxSuite warm-starts each tick under a proximal step (rho = 1e-6) larger than that term's
+curvature along the forces (1e-8 x (0.04 m .. 0.5 m lever arms)^2), so the forces followed
+it only over seconds; at 1e-7 they follow within a few ticks, while on the accelerations the
+term stays 1e-3 of the weakest task (posture, 1e-4, against ||M_j||^2 ~ 1)."""
 
 
 @dataclass
@@ -43,16 +57,18 @@ class WholeBodyController:
 
     Everything a tick writes is preallocated and reached through views made once per layout;
     the tasks' measures and references are stacked so that one vectorised PD serves every
-    task. Task weights and gains are read at construction.
+    task. Task weights and gains are read at construction; `reg_tau` is eps_tau (0 gives the
+    controller without the torque term, for comparisons).
     """
 
     def __init__(self, robot: RobotModel, tasks: list[Task], contacts: list[Contact],
-                 eps_abs: float = 1e-5, max_iter: int = 200):
+                 eps_abs: float = 1e-5, max_iter: int = 200, reg_tau: float = REG_TAU):
         self.robot = robot
         self.tasks = tasks
         self.contacts = contacts
         self.kin = Kinematics(robot)
         self.eps_abs, self.max_iter = eps_abs, max_iter
+        self.reg_tau = float(reg_tau)
         self._stack_tasks()
         self._bounds = JointAccelerationBounds(robot)
         self._tau = np.zeros(robot.nj)
@@ -70,6 +86,7 @@ class WholeBodyController:
         n_dense = sum(t.dim for t in dense)
         self._J = np.zeros((n_dense, nv))
         self._WJ = np.zeros((n_dense, nv))
+        self._JWJ, self._JWe = np.zeros((nv, nv)), np.zeros(nv)
         # Rows of X: position x, velocity xd; of R: the references; of K: kp, kd.
         self._X, self._R, self._K = np.zeros((2, rows)), np.zeros((3, rows)), np.zeros((2, rows))
         self._D = np.zeros((2, rows))
@@ -102,8 +119,9 @@ class WholeBodyController:
         n = nv + nf
         self._nf = nf
         self.H = np.zeros((n, n))
-        self.H[nv:, nv:] = REG_FORCE * np.eye(nf)
         self.g = np.zeros(n)
+        self._diagonal = np.r_[self._diag, np.full(nf, REG_FORCE)]
+        self._eC_tau = np.zeros((nj, n))
         self.A = np.zeros((6 + n_hold, n))
         self.b = np.zeros(6 + n_hold)
         self.C = np.zeros((nj + n_fric, n))
@@ -125,7 +143,7 @@ class WholeBodyController:
             row, fric, col = row + c.n_hold, fric + k, col + c.n_force
         self._A_hold, self._b_hold = self.A[6:, :nv], self.b[6:]
         self._H_qq, self._g_q = self.H[:nv, :nv], self.g[:nv]
-        self._H_diag = self.H.reshape(-1)[: nv * (n + 1): n + 1]
+        self._H_diag = self.H.reshape(-1)[:: n + 1]
         self._A_M, self._C_M, self._C_tau = self.A[:6, :nv], self.C[:nj, :nv], self.C[:nj]
         self._b_h, self._l_tau, self._u_tau = self.b[:6], self.l[:nj], self.u[:nj]
         self._l_qdd, self._u_qdd = self.l_box[6:nv], self.u_box[6:nv]
@@ -162,7 +180,6 @@ class WholeBodyController:
         kin = self.kin
         for measure, J, x, drift in self._measures:
             measure(kin, J, x, drift)
-        self._task_costs(kin.v)
         for fill, J, drift, base_forces, joint_forces in self._fills:
             fill(kin, J, drift, base_forces, joint_forces)
         # Contacts held: J qdd = -(Jdot v + k J v).
@@ -179,11 +196,22 @@ class WholeBodyController:
         np.subtract(self._neg_tau_max, h_j, out=self._l_tau)
         np.subtract(self._tau_max, h_j, out=self._u_tau)
         self._bounds.write(kin.q[7:], kin.v[6:], self._l_qdd, self._u_qdd)
+        self._torque_cost(h_j)
+        self._task_costs(kin.v)
+
+    def _torque_cost(self, h_j: np.ndarray) -> None:
+        """H = eps_tau C_tau^T C_tau + diagonal, g = eps_tau C_tau^T h_j (tau = C_tau x + h_j,
+        the torque rows as written this tick); the diagonal holds eps_q and the posture
+        weights on qdd, eps_f on f."""
+        np.multiply(self._C_tau, self.reg_tau, out=self._eC_tau)
+        np.matmul(self._C_tau.T, self._eC_tau, out=self.H)
+        self._H_diag += self._diagonal
+        np.dot(h_j, self._eC_tau, out=self.g)
 
     def _task_costs(self, v: np.ndarray) -> None:
-        """H_qq = J_d^T W J_d + diag, g_q = J_d^T W e (+ w e on selections), with the negated
-        PD residual e = kp (x - x_ref) + kd (xd - v_ref) + drift - a_ref for all tasks at once
-        (task velocities xd = J v)."""
+        """H_qq += J_d^T W J_d, g_q += J_d^T W e (+ w e on selections), with the negated PD
+        residual e = kp (x - x_ref) + kd (xd - v_ref) + drift - a_ref for all
+        tasks at once (task velocities xd = J v)."""
         R, D, err = self._R, self._D, self._err
         np.concatenate([t.reference for t in self._ordered], axis=1, out=R)
         np.matmul(self._J, v, out=self._xd_dense)
@@ -195,9 +223,10 @@ class WholeBodyController:
         err += self._drift
         err -= R[2]
         np.multiply(self._J, self._w_dense, out=self._WJ)
-        np.matmul(self._J.T, self._WJ, out=self._H_qq)
-        self._H_diag += self._diag
-        np.dot(self._err_dense, self._WJ, out=self._g_q)
+        np.matmul(self._J.T, self._WJ, out=self._JWJ)
+        self._H_qq += self._JWJ
+        np.dot(self._err_dense, self._WJ, out=self._JWe)
+        self._g_q += self._JWe
         for selection, weight, e, _ in self._selections:
             self._g_q[selection] += weight * e
 

@@ -34,7 +34,8 @@ class CompiledRollout:
         self.contacts: list[Contact] = list(ctrl.contacts)
         self.controller = _rollout.Controller(
             robot.model.saveToString(), robot.damping, robot.effort_limit, robot.lower,
-            robot.upper, robot.velocity_limit, LIMIT_HORIZON, ctrl.eps_abs, ctrl.max_iter)
+            robot.upper, robot.velocity_limit, LIMIT_HORIZON, ctrl.eps_abs, ctrl.max_iter,
+            ctrl.reg_tau)
         for task in self.tasks:
             axes = np.arange(3)[task.axes].tolist() if isinstance(task, FramePositionTask) else []
             self.controller.add_task(KINDS[type(task)], getattr(task, "frame_id", -1), axes,

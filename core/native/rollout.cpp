@@ -59,8 +59,8 @@ class Controller {
  public:
   Controller(const std::string& model, const Vec& damping, const Vec& effort, const Vec& lower,
              const Vec& upper, const Vec& velocity_limit, double horizon, double eps_abs,
-             int max_iter)
-      : eps_abs_(eps_abs), max_iter_(max_iter) {
+             int max_iter, double reg_tau)
+      : eps_abs_(eps_abs), reg_tau_(reg_tau), max_iter_(max_iter) {
     model_.loadFromString(model);
     data_ = pinocchio::Data(model_);
     nv_ = model_.nv;
@@ -177,7 +177,6 @@ class Controller {
       }
     const int n = nv_ + nf_;
     H_ = Mat::Zero(n, n);
-    H_.bottomRightCorner(nf_, nf_).diagonal().setConstant(REG_FORCE);
     g_ = Vec::Zero(n);
     A_ = Mat::Zero(6 + n_hold, n);
     b_ = Vec::Zero(6 + n_hold);
@@ -247,13 +246,20 @@ class Controller {
     pinocchio::getFrameJacobian(model_, data_, frame, rf, jac_);
   }
 
-  // H_qq = J_d^T W J_d + diag, g_q = J_d^T W e (+ w e on selections) with the PD residual
+  // H = eps_tau C_tau^T C_tau + eps_f on the forces' diagonal, g = eps_tau C_tau^T h_j, with
+  // tau = C_tau x + h_j the torque rows as written this tick (controller.py, REG_TAU).
+  void torque_cost() {
+    const auto C_tau = C_.topRows(nj_);
+    H_.noalias() = C_tau.transpose() * (reg_tau_ * C_tau);
+    H_.diagonal().tail(nf_).array() += REG_FORCE;
+    g_.noalias() = C_tau.transpose() * (reg_tau_ * h_.tail(nj_));
+  }
+
+  // H_qq += J_d^T W J_d + diag, g_q += J_d^T W e (+ w e on selections) with the PD residual
   // e = kp (x - x_ref) + kd (xd - v_ref) + drift - a_ref.
   void task_costs() {
     auto H_qq = H_.topLeftCorner(nv_, nv_);
     auto g_q = g_.head(nv_);
-    H_qq.setZero();
-    g_q.setZero();
     for (int i : order_) {
       Task& t = tasks_[i];
       if (t.kind == POSTURE)
@@ -277,7 +283,6 @@ class Controller {
 
   void build() {
     for (int i : order_) measure(tasks_[i]);
-    task_costs();
     int row = 6, col = nv_;
     for (int i : active_) {
       const Contact& c = contacts_[i];
@@ -314,6 +319,8 @@ class Controller {
     l_.head(nj_) = -tau_max_ - h_.tail(nj_);
     u_.head(nj_) = tau_max_ - h_.tail(nj_);
     bounds();
+    torque_cost();
+    task_costs();
   }
 
   // qdd bounds from joint position and velocity limits over the horizon (limits.py).
@@ -357,7 +364,7 @@ class Controller {
   pinocchio::Model model_;
   pinocchio::Data data_;
   int nv_, nj_, nf_ = 0, max_iter_;
-  double eps_abs_, c_q_, c_v_, horizon_;
+  double eps_abs_, reg_tau_, c_q_, c_v_, horizon_;
   Vec damping_, tau_max_, pos_lo_, pos_hi_, vel_lo_, vel_hi_;
   std::vector<Task> tasks_;
   std::vector<int> order_;
@@ -544,7 +551,7 @@ PYBIND11_MODULE(_rollout, m) {
   m.doc() = "Compiled weighted-QP control tick and rollout loop (see core/native/__init__.py).";
   py::class_<Controller>(m, "Controller")
       .def(py::init<const std::string&, const Vec&, const Vec&, const Vec&, const Vec&,
-                    const Vec&, double, double, int>())
+                    const Vec&, double, double, int, double>())
       .def("add_task", &Controller::add_task)
       .def("add_contact", &Controller::add_contact)
       .def("set_reference", &Controller::set_reference)

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from core.control.controller import REG_QDD, WholeBodyController
+from core.control.controller import REG_FORCE, REG_QDD, REG_TAU, WholeBodyController
 from core.control.tasks import CoMTask, FramePositionTask
 from core.scenarios.reaching import Balance, Reaching
 
@@ -108,8 +108,9 @@ def test_contact_switched_off_has_no_forces(reaching):
 
 
 def test_stacked_costs_match_task_rows(reaching):
-    """The vectorised build equals the plain sum of w ||J qdd - r||^2 over Task.rows, also
-    when another controller shares the tasks (as a second controller would)."""
+    """The vectorised build equals the plain sum of w ||J qdd - r||^2 over Task.rows plus the
+    regularisers eps_q ||qdd||^2 + eps_f ||f||^2 + eps_tau ||tau||^2, tau = M_j qdd + h_j - F_j f,
+    also when another controller shares the tasks (as a second controller would)."""
     q, v = mid_reach(reaching, ticks=50)
     ctrl = reaching.setup.controller
     other = WholeBodyController(ctrl.robot, ctrl.tasks, ctrl.contacts)
@@ -118,15 +119,20 @@ def test_stacked_costs_match_task_rows(reaching):
         task.set_reference(task.position(ctrl.kin) + 0.01 if task.dim == 3
                            else task.position(ctrl.kin))
     ctrl.compute(q, v)
-    nv = ctrl.robot.nv
-    H = REG_QDD * np.eye(nv)
-    g = np.zeros(nv)
+    nv, kin = ctrl.robot.nv, ctrl.kin
+    F = ctrl.force_map()
+    nf = F.shape[1]
+    H = np.diag(np.r_[np.full(nv, REG_QDD), np.full(nf, REG_FORCE)])
+    g = np.zeros(nv + nf)
     for task in ctrl.tasks:
-        J, r = task.rows(ctrl.kin)
-        H += task.weight * J.T @ J
-        g -= task.weight * J.T @ r
-    assert np.allclose(ctrl.H[:nv, :nv], H, rtol=1e-10, atol=1e-12)
-    assert np.allclose(ctrl.g[:nv], g, rtol=1e-10, atol=1e-12)
+        J, r = task.rows(kin)
+        H[:nv, :nv] += task.weight * J.T @ J
+        g[:nv] -= task.weight * J.T @ r
+    torque_rows = np.hstack([kin.M[6:], -F[6:]])
+    H += REG_TAU * torque_rows.T @ torque_rows
+    g += REG_TAU * torque_rows.T @ kin.h[6:]
+    assert np.allclose(ctrl.H, H, rtol=1e-10, atol=1e-12)
+    assert np.allclose(ctrl.g, g, rtol=1e-10, atol=1e-12)
 
 
 @pytest.mark.parametrize("make", [

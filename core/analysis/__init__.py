@@ -1,0 +1,1 @@
+"""Analyses of rollouts that the optimization loop does not need (energy audit)."""
