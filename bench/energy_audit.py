@@ -18,6 +18,7 @@ import pathlib
 
 import matplotlib.pyplot as plt
 import numpy as np
+import pinocchio as pin
 
 from core.analysis.energy import Audit, audit
 from core.control.controller import REG_TAU
@@ -58,24 +59,46 @@ def best_of_study(reg_tau: float) -> tuple[np.ndarray, int]:
     return np.asarray(result.best_theta), len(result.history)
 
 
-def outcome(rollout) -> dict:
-    """j_c, energy's share of it, the tasks' time-averaged costs and how the reach ended."""
+def outcome(scenario: Reaching, rollout) -> dict:
+    """j_c, energy's share of it, the tasks' time-averaged costs, how the reach ended and how
+    the feet held."""
     cost, s = rollout.cost, rollout.summary
     per_second = {f"tracking_{k}": v / cost.t_end for k, v in cost.tracking.items()}
     per_second |= {f"goal_{k}": v / cost.t_end for k, v in cost.goal.items()}
-    return {"theta": s["theta"], "attained": s["attained"], "t_end": s["t_end"],
-            "hand_error_final": s["hand_error_final"], "j_c": cost.total,
+    return {"theta": s["theta"], "attained": s["attained"], "fell": s["fell"],
+            "t_end": s["t_end"], "hand_error_final": s["hand_error_final"], "j_c": cost.total,
             "energy_per_s": cost.energy / cost.t_end,
-            "energy_share": cost.energy / cost.t_end / cost.total} | per_second
+            "energy_share": cost.energy / cost.t_end / cost.total} | per_second | feet(
+                scenario, rollout.series["q"])
 
 
-def audited(theta, reg_tau: float) -> Audit:
+def feet(scenario: Reaching, q: np.ndarray) -> dict:
+    """How far the soles slid (largest horizontal displacement, mm) and tilted (deg) from
+    their first sample, over the samples q."""
+    model = scenario.setup.robot.model
+    data = model.createData()
+    frames = [model.getFrameId(f"{side}_sole") for side in "lr"]
+    where, tilt = [], []
+    for qk in q:
+        pin.framesForwardKinematics(model, data, qk)
+        where.append([data.oMf[f].translation[:2].copy() for f in frames])
+        tilt.append([data.oMf[f].rotation[2, 2] for f in frames])
+    where = np.array(where)
+    return {"feet_slide_mm": 1e3 * float(np.linalg.norm(where - where[0], axis=2).max()),
+            "feet_tilt_deg": float(np.degrees(np.arccos(np.clip(np.min(tilt), -1, 1))))}
+
+
+def audited(theta, reg_tau: float) -> tuple[Reaching, Audit]:
     scenario = reaching(TARGET, reg_tau)
-    return audit(scenario, np.asarray(theta, float))
+    return scenario, audit(scenario, np.asarray(theta, float))
 
 
-def audit_record(result: Audit) -> dict:
-    return outcome(result.rollout) | {"rates": result.rates(), "excess": result.excess()}
+def audit_record(scenario: Reaching, result: Audit) -> dict:
+    tangential = np.linalg.norm(result.forces.reshape(len(result.t), -1, 3)[:, :, :2], axis=2)
+    return outcome(scenario, result.rollout) | {
+        "rates": result.rates(), "excess": result.excess(),
+        "tangential_force_mean": float(tangential.sum(axis=1).mean()),
+        "static_unbalanced_max": float(result.unbalanced.max())}
 
 
 def target_sweep() -> list[dict]:
@@ -85,7 +108,7 @@ def target_sweep() -> list[dict]:
         row = {"target": target.tolist()}
         for name, reg_tau in CONTROLLERS.items():
             scenario = reaching(target, reg_tau)
-            row[name] = outcome(scenario.run(scenario.theta0))
+            row[name] = outcome(scenario, scenario.run(scenario.theta0))
         rows.append(row)
     return rows
 
@@ -149,9 +172,10 @@ def measure(out: pathlib.Path | None) -> dict:
                   "seed_goal": np.array(SEED_GOAL)}
         audits[name] = {case: audited(theta, reg_tau) for case, theta in thetas.items()}
     result = {"target": list(TARGET), "reg_tau": REG_TAU, "studies": studies,
-              "audits": {name: {case: audit_record(a) for case, a in cases.items()}
+              "audits": {name: {case: audit_record(*pair) for case, pair in cases.items()}
                          for name, cases in audits.items()},
               "targets": target_sweep()}
+    audits = {name: {case: a for case, (_, a) in cases.items()} for name, cases in audits.items()}
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         plot_groups({name: {c: cases[c] for c in ("original", "best")}
@@ -185,9 +209,13 @@ def report(result: dict) -> str:
                          f"{record['j_c']:.3f}, energy share {record['energy_share']:.3f}, "
                          f"t_end {record['t_end']:.2f} s, attained {record['attained']}, hand "
                          f"error {record['hand_error_final'] * 100:.1f} cm")
+            lines.append(f"{'':<22}tangential forces {record['tangential_force_mean']:.1f} N "
+                         f"(mean of the sum), feet slid {record['feet_slide_mm']:.1f} mm, "
+                         f"tilted {record['feet_tilt_deg']:.2f} deg; static balance missed by "
+                         f"<= {record['static_unbalanced_max']:.2g}")
     lines.append(f"original rollouts of every {TARGET_STRIDE}th original target, before -> after:")
     lines.append(f"{'target':<24}{'energy/s':>16}{'share':>14}{'j_c':>16}{'hand track/s':>16}"
-                 f"{'hand err cm':>14}  attained")
+                 f"{'hand err cm':>14}{'feet mm':>14}  attained")
     for row in result["targets"]:
         b, a = row["before"], row["after"]
         lines.append(
@@ -197,6 +225,7 @@ def report(result: dict) -> str:
             f"{b['j_c']:>8.2f}{a['j_c']:>8.2f}"
             f"{b['tracking_r_hand']:>8.3f}{a['tracking_r_hand']:>8.3f}"
             f"{b['hand_error_final'] * 100:>7.1f}{a['hand_error_final'] * 100:>7.1f}"
+            f"{b['feet_slide_mm']:>7.1f}{a['feet_slide_mm']:>7.1f}"
             f"  {b['attained']} -> {a['attained']}")
     shares = {n: np.median([row[n]["energy_share"] for row in result["targets"]])
               for n in CONTROLLERS}

@@ -8,8 +8,9 @@ with F = J_points^T and D the linearised friction cones, both the controller's o
 (core/control/contacts.py), plus FORCE_TIE ||f||^2 so that f is unique (point forces inside one
 foot that add up to no wrench cost no torque). a = g(q) gives the static minimum tau_s: what
 holding the configuration against gravity on the same feet takes at least. a = M qdd + h with
-the controller's qdd gives tau_m, the least torque of the motion the controller chose. The
-applied torques' excess over the static minimum then splits exactly into
+the controller's qdd gives tau_m, the least torque of the motion the controller chose: the
+same net contact wrench as the controller's forces, distributed differently. The applied
+torques' excess over the static minimum then splits exactly into
 
     ||tau||^2 - ||tau_s||^2 = (||tau||^2 - ||tau_m||^2)   force distribution (internal forces)
                             + (||tau_m||^2 - ||tau_s||^2)  dynamics (M qdd + h - g)
@@ -31,11 +32,18 @@ from core.costs import BETA
 from core.robot.model import RobotModel
 from core.rollout import Rollout
 
-FORCE_TIE = 1e-10
-"""Weight of ||f||^2 in the least-torque problem: it only picks one f among those giving the
-same torques (it moves the torques by ~1e-7 N m)."""
-TOLERANCE = 1e-11
-"""ProxSuite's absolute tolerance for the least-torque problem (balance rows hold to it)."""
+FORCE_TIE = 1e-8
+"""Weight of ||f||^2 in the least-torque problem: it picks one f among those giving the same
+torques (and moves ||tau||^2 by ~1e-9 of itself); at 1e-10 ProxSuite stalled short of
+TOLERANCE on some ticks."""
+TOLERANCE = 1e-8
+"""ProxSuite's absolute tolerance for the least-torque problem: the balance rows hold to it
+(3e-11 of iCub's weight; at 1e-9 some residuals stalled at 1.2e-9, roundoff)."""
+INFEASIBILITY = 0.0
+"""ProxSuite's primal/dual infeasibility thresholds, off: every problem here is feasible by
+construction, and at this tolerance its test declared some feasible ones infeasible."""
+BALANCE_GAP = 1e-6
+"""A wrench shortfall (N, N m) above which the contacts cannot balance `a` (least_torque)."""
 JOINT_GROUPS = {"legs": ("hip", "knee", "ankle"), "torso": ("torso",),
                 "arms": ("shoulder", "elbow", "wrist")}
 """Joint groups by a word of the joint name."""
@@ -45,45 +53,75 @@ JOINT_GROUPS = {"legs": ("hip", "knee", "ankle"), "torso": ("torso",),
 class LeastTorque:
     tau: np.ndarray
     forces: np.ndarray
+    unbalanced: float = 0.0
+    """How far (inf-norm, N and N m) the base rows miss a_b: 0 where the contacts balance it."""
 
 
 def least_torque(a: np.ndarray, base_forces: np.ndarray, joint_forces: np.ndarray,
-                 friction_rows: np.ndarray) -> LeastTorque:
+                 friction_rows: np.ndarray, forces: np.ndarray | None = None) -> LeastTorque:
     """The least-norm joint torques balancing `a` with friction-cone point forces.
 
     `base_forces` (6 x nf) and `joint_forces` (nj x nf) are -F_b and -F_j, as the controller
     writes them (tau = a_j + joint_forces f, a_b + base_forces f = 0); `friction_rows` is D.
+    Where no such forces exist (a static CoM a few micrometres outside the support), the base
+    rows are held to the nearest wrench the contacts give, min ||a_b + base_forces f|| first,
+    and `unbalanced` says by how much it misses (far from any balance, a fallen robot's q, that
+    nearest wrench can leave the forces no freedom and the solve fails: RuntimeError). Given
+    `forces` (a solution of the controller's, which holds its rows to its own tolerance), the
+    forces redistribute theirs instead: the base rows keep their net wrench and each cone row
+    is held as tight as theirs.
     """
-    nf, n_fric = joint_forces.shape[1], friction_rows.shape[0]
+    n_fric = friction_rows.shape[0]
     a_b, a_j = a[:6], a[6:]
-    qp = proxsuite.proxqp.dense.QP(nf, 6, n_fric, False)
+    if forces is None:
+        bound = np.zeros(n_fric)
+        nearest = _solve(base_forces.T @ base_forces, base_forces.T @ a_b, None, None,
+                         friction_rows, bound, tie=0.0)
+        gap = np.abs(a_b + base_forces @ nearest).max()
+        wrench = -a_b if gap <= BALANCE_GAP else base_forces @ nearest
+    else:
+        wrench, bound = base_forces @ forces, np.maximum(friction_rows @ forces, 0.0)
+    try:
+        f = _solve(joint_forces.T @ joint_forces, joint_forces.T @ a_j, base_forces, wrench,
+                   friction_rows, bound)
+    except RuntimeError as exc:
+        missing = np.abs(a_b + wrench).max()
+        raise RuntimeError(f"{exc} (the contacts miss a_b by {missing:.3g})") from None
+    return LeastTorque(a_j + joint_forces @ f, f, float(np.abs(a_b + base_forces @ f).max()))
+
+
+def _solve(H, g, A, b, C, u, tie: float = FORCE_TIE) -> np.ndarray:
+    """argmin x'(H + tie I)x/2 + g'x  s.t.  A x = b (if A is given), C x <= u."""
+    n = H.shape[0]
+    qp = proxsuite.proxqp.dense.QP(n, 0 if A is None else A.shape[0], C.shape[0], False)
     qp.settings.eps_abs = TOLERANCE
     qp.settings.eps_rel = 0.0
     qp.settings.max_iter = 10_000
+    qp.settings.eps_primal_inf = qp.settings.eps_dual_inf = INFEASIBILITY
     qp.settings.verbose = False
-    qp.init(joint_forces.T @ joint_forces + FORCE_TIE * np.eye(nf), joint_forces.T @ a_j,
-            base_forces, -a_b, friction_rows, np.full(n_fric, -1e20), np.zeros(n_fric))
+    qp.init(H + tie * np.eye(n), g, A, b, C, np.full(C.shape[0], -1e20), u)
     qp.solve()
     if qp.results.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
         raise RuntimeError(f"least-torque QP not solved: {qp.results.info.status}")
-    f = qp.results.x.copy()
-    return LeastTorque(a_j + joint_forces @ f, f)
+    return qp.results.x.copy()
 
 
 class StaticMinimum:
-    """tau_s(q): the least joint torques holding q still (v = 0, qdd = 0) on `contacts`."""
+    """tau_s(q): the least joint torques holding q still (v = 0, qdd = 0) on the contacts
+    active when it is made; base_forces, joint_forces and friction_rows hold the last q's maps
+    (least_torque's)."""
 
     def __init__(self, robot: RobotModel, contacts: list[Contact]):
         self.kin = Kinematics(robot)
         self.contacts = [c for c in contacts if c.active]
         self.nv, self.nj = robot.nv, robot.nj
         nf = sum(c.n_force for c in self.contacts)
-        self._base, self._joint = np.zeros((6, nf)), np.zeros((self.nj, nf))
-        self._friction = np.zeros((sum(c.friction_rows.shape[0] for c in self.contacts), nf))
+        self.base_forces, self.joint_forces = np.zeros((6, nf)), np.zeros((self.nj, nf))
+        self.friction_rows = np.zeros((sum(c.friction_rows.shape[0] for c in self.contacts), nf))
         row = col = 0
         for c in self.contacts:
             k = c.friction_rows.shape[0]
-            self._friction[row:row + k, col:col + c.n_force] = c.friction_rows
+            self.friction_rows[row:row + k, col:col + c.n_force] = c.friction_rows
             row, col = row + k, col + c.n_force
 
     def __call__(self, q: np.ndarray) -> LeastTorque:
@@ -93,9 +131,9 @@ class StaticMinimum:
         for c in self.contacts:
             cols = slice(col, col + c.n_force)
             c.fill(kin, np.zeros((c.n_hold, self.nv)), np.zeros(c.n_hold),
-                   self._base[:, cols], self._joint[:, cols])
+                   self.base_forces[:, cols], self.joint_forces[:, cols])
             col += c.n_force
-        return least_torque(kin.h, self._base, self._joint, self._friction)
+        return least_torque(kin.h, self.base_forces, self.joint_forces, self.friction_rows)
 
 
 def joint_groups(joint_names) -> dict[str, np.ndarray]:
@@ -113,7 +151,8 @@ def joint_groups(joint_names) -> dict[str, np.ndarray]:
 class Audit:
     """A rollout's torques per cost sample: `applied`, the least torque of the controller's
     motion `motion` and the static minimum `static` (each N x nj), and the forces behind them
-    (N x nf): the controller's `forces`, the static minimum's `static_forces`."""
+    (N x nf): the controller's `forces`, the static minimum's `static_forces`; `unbalanced`
+    (N) is how far the static minimum's balance misses (0 but where q has no static balance)."""
 
     rollout: Rollout
     t: np.ndarray
@@ -122,6 +161,7 @@ class Audit:
     static: np.ndarray
     forces: np.ndarray
     static_forces: np.ndarray
+    unbalanced: np.ndarray
     groups: dict[str, np.ndarray]
 
     KINDS = ("applied", "motion", "static")
@@ -162,15 +202,18 @@ def audit(scenario, theta) -> Audit:
     solve = ctrl.compute
 
     def probed(q, v):
+        nonlocal static
         command = solve(q, v)
         if not command.ok:
             raise RuntimeError(f"QP failed at t={sim.time:.3f} s: an audit needs every solution")
         kin = ctrl.kin
         motion = least_torque(kin.M @ command.qdd + kin.h, ctrl.A[:6, nv:], ctrl.C[:nj, nv:],
-                              ctrl.C[nj:, nv:])
+                              ctrl.C[nj:, nv:], command.forces)
+        if static.contacts != [c for c in ctrl.contacts if c.active]:  # a contact released
+            static = StaticMinimum(setup.robot, ctrl.contacts)
         rest = static(q)
         ticks.append((sim.time, command.tau, motion.tau, rest.tau, command.forces,
-                      rest.forces))
+                      rest.forces, rest.unbalanced))
         return command
 
     compiled = scenario.compiled
@@ -182,5 +225,5 @@ def audit(scenario, theta) -> Audit:
         del ctrl.compute
     t = np.array([tick[0] for tick in ticks])
     sampled = np.searchsorted(t, rollout.series["t"])
-    columns = [np.array([tick[k] for tick in ticks])[sampled] for k in range(1, 6)]
+    columns = [np.array([tick[k] for tick in ticks])[sampled] for k in range(1, 7)]
     return Audit(rollout, t[sampled], *columns, joint_groups(setup.robot.joint_names))

@@ -1,7 +1,7 @@
 """Weighted whole-body QP over x = (qdd, f), torques rebuilt from the dynamics (TSID's layout).
 
-    min  sum_i w_i ||J_i qdd + Jdot_i v - a_des_i||^2 + eps_q ||qdd||^2 + eps_f ||f||^2
-         + eps_tau ||tau||^2
+    min  sum_i w_i ||J_i qdd + Jdot_i v - a_des_i||^2 + eps_q ||qdd||^2 + eps_tau ||tau||^2
+         + eps_f ||f_n||^2 + eps_t ||f_t||^2          (f_n, f_t: normal, tangential components)
     s.t. M_b qdd + h_b = F_b f                       floating-base dynamics (6 rows)
          J_c qdd + Jdot_c v = -k v_c                 contacts held (6 per foot, held axes per
                                                      point)
@@ -10,7 +10,8 @@
          qdd_min <= qdd_j <= qdd_max                 joint position/velocity limits (box)
     tau = M_j qdd + h_j - F_j f,  F = J_points^T (generalised force of the point forces)
 
-The torque term is eps_tau ||C_tau x + h_j||^2 with C_tau = [M_j, -F_j] (REG_TAU says why).
+The torque term is eps_tau ||C_tau x + h_j||^2 with C_tau = [M_j, -F_j] (REG_TAU and REG_SHEAR
+say why).
 
 ProxSuite's dense solver is allocated once per active contact set, updated in place every tick
 and warm-started from the previous solution.
@@ -32,16 +33,25 @@ from core.robot.model import RobotModel
 INF = 1e20
 REG_QDD, REG_FORCE = 1e-7, 1e-9
 REG_TAU = 1e-7
-"""Weight of ||tau||^2 in the QP. The tasks fix qdd only; the point forces are chosen by the
-regularisers alone, and with eps_f ||f||^2 alone they are the least-norm ones: no tangential
-forces, normal forces spread evenly, which loads the two legs unevenly (the right hip and knee
-hold the upper body alone; the least-torque forces pull the feet against each other and move
-each foot's centre of pressure, so both legs share it): in a reaching rollout 21 % of the
-energy was this (results/energy). The original's QP, over (qdd, tau, f), had 1e-8 on tau; here
-ProxSuite warm-starts each tick under a proximal step (rho = 1e-6) larger than that term's
-curvature along the forces (1e-8 x (0.04 m .. 0.5 m lever arms)^2), so the forces followed
-it only over seconds; at 1e-7 they follow within a few ticks, while on the accelerations the
-term stays 1e-3 of the weakest task (posture, 1e-4, against ||M_j||^2 ~ 1)."""
+"""Weight of ||tau||^2. The tasks fix qdd; the point forces are left to the regularisers, and
+with eps_f ||f||^2 alone they are the least-norm ones (normal forces spread evenly over the
+corners, no tangential ones), which load the legs unevenly: at the end of the reference reach
+(results/energy) the right hip pitch held 24 N m and the left 6, where 15 and 15 would do on the
+same feet; that distribution was 21 % of the rollout's energy. The original's QP, over
+(qdd, tau, f), had 1e-8 on tau. ProxSuite warm-starts each tick with a proximal step
+(rho = 1e-6) above this term's curvature along most force directions (eps_tau sigma^2, the
+singular values sigma of F_j's joint rows 6e-4 .. 1.1 m), so it follows the least-torque
+forces only partly; larger weights pull on the accelerations, eps_tau sigma_max(M_j)^2 =
+1e-6 here against the weakest task's 1e-4 (posture): at 1e-6 final postures moved by up to
+0.6 rad and a near reach ended in a configuration needing 10 % more static torque."""
+REG_SHEAR = 1e-5
+"""Weight of the point forces' tangential components (REG_FORCE weighs the normal ones).
+With the torque term alone the QP bought leg torque with internal shear (the feet pushed
+against each other, 35-65 N in all), which friction alone holds: MuJoCo's soft contacts let the
+feet creep 12-62 mm over a reach (0.5-1.5 mm before). At 100 x REG_TAU (a newton of shear
+weighs as 100 (N m)^2 of torque, while it saves at most ~0.5 N m through a leg) the shear
+stays at what the motion needs and the energy saved comes from the normal forces: the weight
+split between the feet and their centres of pressure."""
 
 
 @dataclass
@@ -120,7 +130,7 @@ class WholeBodyController:
         self._nf = nf
         self.H = np.zeros((n, n))
         self.g = np.zeros(n)
-        self._diagonal = np.r_[self._diag, np.full(nf, REG_FORCE)]
+        self._diagonal = np.r_[self._diag, np.tile([REG_SHEAR, REG_SHEAR, REG_FORCE], nf // 3)]
         self._eC_tau = np.zeros((nj, n))
         self.A = np.zeros((6 + n_hold, n))
         self.b = np.zeros(6 + n_hold)

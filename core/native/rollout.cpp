@@ -32,6 +32,7 @@ using pinocchio::LOCAL_WORLD_ALIGNED;
 constexpr double INF = 1e20;
 constexpr double REG_QDD = 1e-7;
 constexpr double REG_FORCE = 1e-9;
+constexpr double REG_SHEAR = 1e-5;  // on the point forces' tangential components
 
 enum Kind { COM = 0, POSITION = 1, ORIENTATION = 2, POSTURE = 3 };
 
@@ -246,12 +247,13 @@ class Controller {
     pinocchio::getFrameJacobian(model_, data_, frame, rf, jac_);
   }
 
-  // H = eps_tau C_tau^T C_tau + eps_f on the forces' diagonal, g = eps_tau C_tau^T h_j, with
+  // H = eps_tau C_tau^T C_tau + the forces' regularisers on their diagonal (REG_SHEAR on the
+  // tangential components, REG_FORCE on the normal ones), g = eps_tau C_tau^T h_j, with
   // tau = C_tau x + h_j the torque rows as written this tick (controller.py, REG_TAU).
   void torque_cost() {
     const auto C_tau = C_.topRows(nj_);
     H_.noalias() = C_tau.transpose() * (reg_tau_ * C_tau);
-    H_.diagonal().tail(nf_).array() += REG_FORCE;
+    for (int k = 0; k < nf_; ++k) H_(nv_ + k, nv_ + k) += k % 3 == 2 ? REG_FORCE : REG_SHEAR;
     g_.noalias() = C_tau.transpose() * (reg_tau_ * h_.tail(nj_));
   }
 

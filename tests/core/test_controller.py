@@ -7,7 +7,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from core.control.controller import REG_FORCE, REG_QDD, REG_TAU, WholeBodyController
+from core.control.controller import (
+    REG_FORCE,
+    REG_QDD,
+    REG_SHEAR,
+    REG_TAU,
+    WholeBodyController,
+)
 from core.control.tasks import CoMTask, FramePositionTask
 from core.scenarios.reaching import Balance, Reaching
 
@@ -109,8 +115,9 @@ def test_contact_switched_off_has_no_forces(reaching):
 
 def test_stacked_costs_match_task_rows(reaching):
     """The vectorised build equals the plain sum of w ||J qdd - r||^2 over Task.rows plus the
-    regularisers eps_q ||qdd||^2 + eps_f ||f||^2 + eps_tau ||tau||^2, tau = M_j qdd + h_j - F_j f,
-    also when another controller shares the tasks (as a second controller would)."""
+    regularisers eps_q ||qdd||^2 + eps_f ||f_n||^2 + eps_t ||f_t||^2 + eps_tau ||tau||^2,
+    tau = M_j qdd + h_j - F_j f, also when another controller shares the tasks (as a second
+    controller would)."""
     q, v = mid_reach(reaching, ticks=50)
     ctrl = reaching.setup.controller
     other = WholeBodyController(ctrl.robot, ctrl.tasks, ctrl.contacts)
@@ -122,7 +129,7 @@ def test_stacked_costs_match_task_rows(reaching):
     nv, kin = ctrl.robot.nv, ctrl.kin
     F = ctrl.force_map()
     nf = F.shape[1]
-    H = np.diag(np.r_[np.full(nv, REG_QDD), np.full(nf, REG_FORCE)])
+    H = np.diag(np.r_[np.full(nv, REG_QDD), np.tile([REG_SHEAR, REG_SHEAR, REG_FORCE], nf // 3)])
     g = np.zeros(nv + nf)
     for task in ctrl.tasks:
         J, r = task.rows(kin)

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from core.analysis.energy import StaticMinimum, audit, joint_groups
+from core.analysis.energy import TOLERANCE, StaticMinimum, audit, joint_groups
 from core.control.contacts import Contact
 from core.robot.model import Frame, RobotModel
 from core.scenarios.reaching import Reaching
@@ -45,10 +45,11 @@ def biped(axis: str, splay: float, com_x: float):
     return robot, contacts, pin.neutral(model)
 
 
-def check_feasible(static, q, result):
-    """Floating-base balance g_b = F_b f to 1e-9 and every point force inside its cone."""
-    assert np.abs(static.kin.h[:6] + static._base @ result.forces).max() < 1e-9
-    assert (static._friction @ result.forces).max() < 1e-9
+def check_feasible(static, result, balance=1e-9):
+    """Floating-base balance g_b = F_b f (to `balance`, N and N m) and every point force inside
+    its cone (to the solver's tolerance)."""
+    assert np.abs(static.kin.h[:6] + static.base_forces @ result.forces).max() < balance
+    assert (static.friction_rows @ result.forces).max() < TOLERANCE
 
 
 def test_two_hips_share_the_bodys_moment_equally():
@@ -58,10 +59,20 @@ def test_two_hips_share_the_bodys_moment_equally():
     robot, contacts, q = biped("y", 0.0, 0.03)
     static = StaticMinimum(robot, contacts)
     result = static(q)
-    check_feasible(static, q, result)
+    check_feasible(static, result)
     assert result.tau == pytest.approx([MASS * G * 0.03 / 2] * 2, abs=1e-6)
     normal = result.forces.reshape(-1, 3)[:, 2]
     assert normal[:4].sum() == pytest.approx(MASS * G / 2, abs=1e-6)
+    assert result.unbalanced <= 1e-9
+
+
+def test_a_com_beyond_the_toes_has_no_static_balance():
+    """CoM 1 cm ahead of the toe corners: the nearest balance, with forces in the cones."""
+    robot, contacts, q = biped("y", 0.0, SOLE_CORNERS[:, 0].max() + 0.01)
+    static = StaticMinimum(robot, contacts)
+    result = static(q)
+    assert result.unbalanced > 0.1
+    assert (static.friction_rows @ result.forces).max() < TOLERANCE
 
 
 def test_splayed_legs_lean_on_the_friction_cones():
@@ -72,7 +83,7 @@ def test_splayed_legs_lean_on_the_friction_cones():
     robot, contacts, q = biped("x", splay, 0.0)
     static = StaticMinimum(robot, contacts)
     result = static(q)
-    check_feasible(static, q, result)
+    check_feasible(static, result)
     f_z = MASS * G / 2
     hand = f_z * (LEG * math.sin(splay) - HALF_WIDTH - MU * LEG * math.cos(splay))
     assert hand > 1.0
@@ -90,15 +101,15 @@ def test_icub_static_minimum_leaves_the_upper_body_its_gravity_torques():
     setup = scenario.setup
     static = StaticMinimum(setup.robot, setup.controller.contacts)
     result = static(setup.q0)
-    check_feasible(static, setup.q0, result)
+    check_feasible(static, result, balance=TOLERANCE)  # 3e-11 of the weight
     gravity = pin.computeGeneralizedGravity(setup.robot.model, setup.robot.model.createData(),
                                             setup.q0)[6:]
     groups = joint_groups(setup.robot.joint_names)
     upper = np.r_[groups["torso"], groups["arms"]]
     assert result.tau[upper] == pytest.approx(gravity[upper], abs=1e-9)
-    least_norm = np.linalg.pinv(static._base) @ -static.kin.h[:6]
-    assert (static._friction @ least_norm).max() < 1e-9
-    with_least_norm = gravity + static._joint @ least_norm
+    least_norm = np.linalg.pinv(static.base_forces) @ -static.kin.h[:6]
+    assert (static.friction_rows @ least_norm).max() < 1e-9
+    with_least_norm = gravity + static.joint_forces @ least_norm
     assert with_least_norm[upper] == pytest.approx(gravity[upper], abs=1e-9)
     assert np.sum(result.tau**2) <= np.sum(with_least_norm**2)
 
