@@ -2,7 +2,7 @@
 
 For the reference target (0.36, -0.23, 0.50): the original CoM goal, the best of a CMA-ES study
 run here, and the seed's optimized goal, each rollout audited (core/analysis/energy.py) with the
-QP's torque term (REG_TAU) and without it (reg_tau = 0: the controller before). Printed: energy
+QP's torque terms (REG_TAU, REG_SHEAR) and without them (the controller before). Printed: energy
 per second by joint group, applied against the least torque of the same motion and the static
 minimum, and the excess split by cause. Then the term's effect on j_c, energy's share of it and
 tracking over every TARGET_STRIDE-th original target. Plots go to --out (results/energy).
@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from core.analysis.energy import Audit, audit
-from core.control.controller import REG_TAU
+from core.control.controller import REG_FORCE, REG_SHEAR, REG_TAU
 from core.costs import BETA, SAMPLE_PERIOD
 from core.scenarios.reaching import Reaching
 from core.scenarios.targets import original_targets
@@ -33,21 +33,22 @@ SEED_GOAL = (0.032, -0.105, 0.427)
 """The CoM goal the seed's optimization found for TARGET (ORIGINAL_EXPERIMENTS.md)."""
 STUDY_SEED = 1
 TARGET_STRIDE = 10
-CONTROLLERS = {"before": 0.0, "after": REG_TAU}
-"""reg_tau of each controller compared."""
+CONTROLLERS = {"before": (0.0, REG_FORCE), "after": (REG_TAU, REG_SHEAR)}
+"""(reg_tau, reg_shear) of each controller compared."""
 
 
-def reaching(target, reg_tau: float) -> Reaching:
-    """A reaching scenario whose controller (both loops) carries `reg_tau`."""
+def reaching(target, regs: tuple[float, float]) -> Reaching:
+    """A reaching scenario whose controller (both loops) carries `regs`."""
     scenario = Reaching(target)
     scenario.visual = False
-    scenario.setup.controller.reg_tau = reg_tau
+    ctrl = scenario.setup.controller
+    ctrl.reg_tau, ctrl.reg_shear = regs
     return scenario
 
 
-def best_of_study(reg_tau: float) -> tuple[np.ndarray, int]:
+def best_of_study(regs: tuple[float, float]) -> tuple[np.ndarray, int]:
     """The best theta of a CMA-ES study on TARGET, and its number of evaluations."""
-    scenario = reaching(TARGET, reg_tau)
+    scenario = reaching(TARGET, regs)
     solver = make_solver("cmaes", scenario.lower, scenario.upper, scenario.theta0, STUDY_SEED)
     study = TCOStudy(solver, scenario.theta0)
 
@@ -88,8 +89,8 @@ def feet(scenario: Reaching, q: np.ndarray) -> dict:
             "feet_tilt_deg": float(np.degrees(np.arccos(np.clip(np.min(tilt), -1, 1))))}
 
 
-def audited(theta, reg_tau: float) -> tuple[Reaching, Audit]:
-    scenario = reaching(TARGET, reg_tau)
+def audited(theta, regs: tuple[float, float]) -> tuple[Reaching, Audit]:
+    scenario = reaching(TARGET, regs)
     return scenario, audit(scenario, np.asarray(theta, float))
 
 
@@ -106,8 +107,8 @@ def target_sweep() -> list[dict]:
     rows = []
     for target in original_targets()[::TARGET_STRIDE]:
         row = {"target": target.tolist()}
-        for name, reg_tau in CONTROLLERS.items():
-            scenario = reaching(target, reg_tau)
+        for name, regs in CONTROLLERS.items():
+            scenario = reaching(target, regs)
             row[name] = outcome(scenario, scenario.run(scenario.theta0))
         rows.append(row)
     return rows
@@ -165,13 +166,14 @@ def plot_joints(audits: dict[str, Audit], joint_names, path: pathlib.Path) -> No
 def measure(out: pathlib.Path | None) -> dict:
     audits: dict[str, dict[str, Audit]] = {}
     studies = {}
-    for name, reg_tau in CONTROLLERS.items():
-        best, evaluations = best_of_study(reg_tau)
+    for name, regs in CONTROLLERS.items():
+        best, evaluations = best_of_study(regs)
         studies[name] = {"best_theta": best.tolist(), "evaluations": evaluations}
-        thetas = {"original": reaching(TARGET, reg_tau).theta0, "best": best,
+        thetas = {"original": reaching(TARGET, regs).theta0, "best": best,
                   "seed_goal": np.array(SEED_GOAL)}
-        audits[name] = {case: audited(theta, reg_tau) for case, theta in thetas.items()}
-    result = {"target": list(TARGET), "reg_tau": REG_TAU, "studies": studies,
+        audits[name] = {case: audited(theta, regs) for case, theta in thetas.items()}
+    result = {"target": list(TARGET), "reg_tau": REG_TAU, "reg_shear": REG_SHEAR,
+              "studies": studies,
               "audits": {name: {case: audit_record(*pair) for case, pair in cases.items()}
                          for name, cases in audits.items()},
               "targets": target_sweep()}
@@ -188,7 +190,8 @@ def measure(out: pathlib.Path | None) -> dict:
 
 def report(result: dict) -> str:
     """Tables of the figures."""
-    lines = [f"reference target {result['target']}; REG_TAU = {result['reg_tau']:g}"]
+    lines = [f"reference target {result['target']}; REG_TAU = {result['reg_tau']:g}, "
+             f"REG_SHEAR = {result['reg_shear']:g}"]
     for name, study in result["studies"].items():
         lines.append(f"CMA-ES (seed {STUDY_SEED}), {name}: best theta "
                      f"{np.round(study['best_theta'], 4).tolist()} after "

@@ -67,18 +67,20 @@ class WholeBodyController:
 
     Everything a tick writes is preallocated and reached through views made once per layout;
     the tasks' measures and references are stacked so that one vectorised PD serves every
-    task. Task weights and gains are read at construction; `reg_tau` is eps_tau (0 gives the
-    controller without the torque term, for comparisons).
+    task. Task weights and gains are read at construction; `reg_tau` and `reg_shear` are eps_tau
+    and eps_t, read every tick and at every allocation, by the compiled twin when it is made
+    (0 and REG_FORCE give the controller without the torque terms, for comparisons).
     """
 
     def __init__(self, robot: RobotModel, tasks: list[Task], contacts: list[Contact],
-                 eps_abs: float = 1e-5, max_iter: int = 200, reg_tau: float = REG_TAU):
+                 eps_abs: float = 1e-5, max_iter: int = 200, reg_tau: float = REG_TAU,
+                 reg_shear: float = REG_SHEAR):
         self.robot = robot
         self.tasks = tasks
         self.contacts = contacts
         self.kin = Kinematics(robot)
         self.eps_abs, self.max_iter = eps_abs, max_iter
-        self.reg_tau = float(reg_tau)
+        self.reg_tau, self.reg_shear = float(reg_tau), float(reg_shear)
         self._stack_tasks()
         self._bounds = JointAccelerationBounds(robot)
         self._tau = np.zeros(robot.nj)
@@ -130,7 +132,8 @@ class WholeBodyController:
         self._nf = nf
         self.H = np.zeros((n, n))
         self.g = np.zeros(n)
-        self._diagonal = np.r_[self._diag, np.tile([REG_SHEAR, REG_SHEAR, REG_FORCE], nf // 3)]
+        self._diagonal = np.r_[self._diag, np.tile([self.reg_shear, self.reg_shear, REG_FORCE],
+                                                       nf // 3)]
         self._eC_tau = np.zeros((nj, n))
         self.A = np.zeros((6 + n_hold, n))
         self.b = np.zeros(6 + n_hold)

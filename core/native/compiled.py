@@ -35,7 +35,7 @@ class CompiledRollout:
         self.controller = _rollout.Controller(
             robot.model.saveToString(), robot.damping, robot.effort_limit, robot.lower,
             robot.upper, robot.velocity_limit, LIMIT_HORIZON, ctrl.eps_abs, ctrl.max_iter,
-            ctrl.reg_tau)
+            ctrl.reg_tau, ctrl.reg_shear)
         for task in self.tasks:
             axes = np.arange(3)[task.axes].tolist() if isinstance(task, FramePositionTask) else []
             self.controller.add_task(KINDS[type(task)], getattr(task, "frame_id", -1), axes,

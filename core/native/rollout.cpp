@@ -32,7 +32,6 @@ using pinocchio::LOCAL_WORLD_ALIGNED;
 constexpr double INF = 1e20;
 constexpr double REG_QDD = 1e-7;
 constexpr double REG_FORCE = 1e-9;
-constexpr double REG_SHEAR = 1e-5;  // on the point forces' tangential components
 
 enum Kind { COM = 0, POSITION = 1, ORIENTATION = 2, POSTURE = 3 };
 
@@ -60,8 +59,8 @@ class Controller {
  public:
   Controller(const std::string& model, const Vec& damping, const Vec& effort, const Vec& lower,
              const Vec& upper, const Vec& velocity_limit, double horizon, double eps_abs,
-             int max_iter, double reg_tau)
-      : eps_abs_(eps_abs), reg_tau_(reg_tau), max_iter_(max_iter) {
+             int max_iter, double reg_tau, double reg_shear)
+      : eps_abs_(eps_abs), reg_tau_(reg_tau), reg_shear_(reg_shear), max_iter_(max_iter) {
     model_.loadFromString(model);
     data_ = pinocchio::Data(model_);
     nv_ = model_.nv;
@@ -247,13 +246,13 @@ class Controller {
     pinocchio::getFrameJacobian(model_, data_, frame, rf, jac_);
   }
 
-  // H = eps_tau C_tau^T C_tau + the forces' regularisers on their diagonal (REG_SHEAR on the
+  // H = eps_tau C_tau^T C_tau + the forces' regularisers on their diagonal (reg_shear on the
   // tangential components, REG_FORCE on the normal ones), g = eps_tau C_tau^T h_j, with
   // tau = C_tau x + h_j the torque rows as written this tick (controller.py, REG_TAU).
   void torque_cost() {
     const auto C_tau = C_.topRows(nj_);
     H_.noalias() = C_tau.transpose() * (reg_tau_ * C_tau);
-    for (int k = 0; k < nf_; ++k) H_(nv_ + k, nv_ + k) += k % 3 == 2 ? REG_FORCE : REG_SHEAR;
+    for (int k = 0; k < nf_; ++k) H_(nv_ + k, nv_ + k) += k % 3 == 2 ? REG_FORCE : reg_shear_;
     g_.noalias() = C_tau.transpose() * (reg_tau_ * h_.tail(nj_));
   }
 
@@ -366,7 +365,7 @@ class Controller {
   pinocchio::Model model_;
   pinocchio::Data data_;
   int nv_, nj_, nf_ = 0, max_iter_;
-  double eps_abs_, reg_tau_, c_q_, c_v_, horizon_;
+  double eps_abs_, reg_tau_, reg_shear_, c_q_, c_v_, horizon_;
   Vec damping_, tau_max_, pos_lo_, pos_hi_, vel_lo_, vel_hi_;
   std::vector<Task> tasks_;
   std::vector<int> order_;
@@ -553,7 +552,7 @@ PYBIND11_MODULE(_rollout, m) {
   m.doc() = "Compiled weighted-QP control tick and rollout loop (see core/native/__init__.py).";
   py::class_<Controller>(m, "Controller")
       .def(py::init<const std::string&, const Vec&, const Vec&, const Vec&, const Vec&,
-                    const Vec&, double, double, int, double>())
+                    const Vec&, double, double, int, double, double>())
       .def("add_task", &Controller::add_task)
       .def("add_contact", &Controller::add_contact)
       .def("set_reference", &Controller::set_reference)

@@ -9,6 +9,7 @@ import pytest
 
 from core.analysis.energy import TOLERANCE, StaticMinimum, audit, joint_groups
 from core.control.contacts import Contact
+from core.control.controller import REG_FORCE, REG_SHEAR, REG_TAU
 from core.robot.model import Frame, RobotModel
 from core.scenarios.reaching import Reaching
 from core.sim.scene import SOLE_CORNERS
@@ -130,3 +131,23 @@ def test_a_rollouts_energy_splits_into_static_distribution_and_dynamics():
     split = result.excess()
     assert split["force_distribution"] + split["dynamics"] == pytest.approx(split["excess"])
     assert split["excess"] > 0
+
+
+def test_the_torque_terms_take_internal_forces_off_the_legs_without_shear():
+    """The reference reach: with the least-norm forces (no torque terms) a fifth of the energy
+    goes beyond the least torque of the same motion; the torque terms cut that share by over a
+    quarter without buying torque with shear (tangential forces stay a few newtons in all)."""
+    shares = {}
+    for regs in ((0.0, REG_FORCE), (REG_TAU, REG_SHEAR)):
+        scenario = Reaching((0.36, -0.23, 0.50))
+        scenario.visual = False
+        ctrl = scenario.setup.controller
+        ctrl.reg_tau, ctrl.reg_shear = regs
+        result = audit(scenario, scenario.theta0)
+        assert result.rollout.summary["attained"]
+        shares[regs] = result.excess()["force_distribution"] / result.rates()["applied"]["total"]
+        tangential = np.linalg.norm(result.forces.reshape(len(result.t), -1, 3)[:, :, :2], axis=2)
+        assert tangential.sum(axis=1).mean() < 5.0
+    before, after = shares.values()
+    assert before > 0.18
+    assert after < 0.75 * before

@@ -7,6 +7,7 @@ roundoff, as long as nothing chaotic (a fall with QP failures) amplifies it.
 import numpy as np
 import pytest
 
+from core.control.controller import REG_FORCE, REG_SHEAR, REG_TAU
 from core.scenarios.reaching import Reaching
 from core.scenarios.standing import RELEASE_TIME, Standing
 
@@ -14,12 +15,15 @@ SAME = ("stop_reason", "error", "fell", "fall_time", "t_end", "control_ticks", "
         "attained", "stood")
 
 
-def test_the_compiled_tick_gives_the_python_controllers_torques():
+@pytest.mark.parametrize("regs", [(REG_TAU, REG_SHEAR), (0.0, REG_FORCE)],
+                         ids=["torque-terms", "without"])
+def test_the_compiled_tick_gives_the_python_controllers_torques(regs):
     """Tick by tick on the same states (the Python loop's), with the same references."""
     scenario = Reaching((0.25, -0.22, 0.60))
     scenario.visual = False
     setup = scenario.setup
     sim, ctrl, tasks = setup.sim, setup.controller, setup.tasks
+    ctrl.reg_tau, ctrl.reg_shear = regs
     native = scenario._native(setup)
     trajectories = scenario.trajectories(scenario.theta0, setup)
     sim.reset(setup.q0)
