@@ -215,7 +215,7 @@ class WholeBodyController:
     def _torque_cost(self, h_j: np.ndarray) -> None:
         """H = eps_tau C_tau^T C_tau + diagonal, g = eps_tau C_tau^T h_j (tau = C_tau x + h_j,
         the torque rows as written this tick); the diagonal holds eps_q and the posture
-        weights on qdd, eps_f on f."""
+        weights on qdd, eps_t and eps_f on the forces' tangential and normal components."""
         np.multiply(self._C_tau, self.reg_tau, out=self._eC_tau)
         np.matmul(self._C_tau.T, self._eC_tau, out=self.H)
         self._H_diag += self._diagonal
@@ -223,8 +223,8 @@ class WholeBodyController:
 
     def _task_costs(self, v: np.ndarray) -> None:
         """H_qq += J_d^T W J_d, g_q += J_d^T W e (+ w e on selections), with the negated PD
-        residual e = kp (x - x_ref) + kd (xd - v_ref) + drift - a_ref for all
-        tasks at once (task velocities xd = J v)."""
+        residual e = kp (x - x_ref) + kd (xd - v_ref) + drift - a_ref for all tasks at once
+        (task velocities xd = J v)."""
         R, D, err = self._R, self._D, self._err
         np.concatenate([t.reference for t in self._ordered], axis=1, out=R)
         np.matmul(self._J, v, out=self._xd_dense)
