@@ -44,14 +44,16 @@ singular values sigma of F_j's joint rows 6e-4 .. 1.1 m), so it follows the leas
 forces only partly; larger weights pull on the accelerations, eps_tau sigma_max(M_j)^2 =
 1e-6 here against the weakest task's 1e-4 (posture): at 1e-6 final postures moved by up to
 0.6 rad and a near reach ended in a configuration needing 10 % more static torque."""
-REG_SHEAR = 1e-5
+REG_SHEAR = 1e-6
 """Weight of the point forces' tangential components (REG_FORCE weighs the normal ones).
 With the torque term alone the QP bought leg torque with internal shear (the feet pushed
 against each other, 35-65 N in all), which friction alone holds: MuJoCo's soft contacts let the
-feet creep 12-62 mm over a reach (0.5-1.5 mm before). At 100 x REG_TAU (a newton of shear
-weighs as 100 (N m)^2 of torque, while it saves at most ~0.5 N m through a leg) the shear
-stays at what the motion needs and the energy saved comes from the normal forces: the weight
-split between the feet and their centres of pressure."""
+feet creep 12-62 mm over a reach (0.5-1.5 mm before). Shear pays through the torque term about
+eps_tau 2 |tau| sigma_max(F_j) ~ 4e-6 per newton, so at 1e-6 it stays at a few newtons in all
+(feet creep 1-3 mm); at 1e-5 the term alone began to compete with the tasks for the tangential
+forces the motion needs (a near reach attained 60 ms later, a crouched one ended 17 cm further
+from its target); at 1e-6 alone it left five reaches as they were (energy within 0.1 %) and
+moved the crouched one, which moves with any change, by 2 cm."""
 
 
 @dataclass
