@@ -53,14 +53,15 @@ class CompiledRollout:
               finish: tuple[str, np.ndarray, float] | None, com_task: str,
               max_com_error: float, allowed: frozenset[str]) -> None:
         """Set a rollout up: the tasks' current references (as `reset_controller` left them),
-        the trajectories they follow, what is recorded and the stop rules."""
+        the trajectories they follow, what is recorded (with the robot's lowest point) and the
+        stop rules."""
         index = self.names.index
         self.controller.reset()
         for i, task in enumerate(self.tasks):
             self.controller.set_reference(i, task.reference)
             if isinstance(task, FrameOrientationTask):
                 self.controller.set_rotation(i, task.ref_rotation)
-        self.sync_contacts()
+        self.sync()
         loop = self.loop
         loop.clear_tables()
         for name, traj in trajectories.items():
@@ -72,12 +73,17 @@ class CompiledRollout:
         else:
             loop.finish_when_near(-1, np.zeros(3), 0.0)
         loop.fall_rule(index(com_task), max_com_error, self.sim.outside_mask(allowed).tolist())
+        loop.watch_geoms(self.sim.robot_geoms.tolist())
         loop.reset()
 
-    def sync_contacts(self) -> None:
-        """Copy the contacts' active flags (scenario events switch them) to the compiled tick."""
+    def sync(self) -> None:
+        """Copy what scenario events change to the compiled loop: the contacts' active flags,
+        the simulator's point forces."""
         for i, c in enumerate(self.contacts):
             self.controller.set_active(i, c.active)
+        sim = self.sim
+        self.loop.point_forces(sim.point_force_bodies.tolist(), sim.point_forces,
+                               sim.force_points)
 
     def series(self, recorded: tuple[str, ...]) -> dict[str, np.ndarray]:
         """The recorded samples, keyed as `core.rollout.Recorder.series` keys them."""

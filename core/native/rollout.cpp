@@ -17,6 +17,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -420,6 +421,15 @@ class Loop {
     fall_error2_ = max_error * max_error;
     outside_ = std::move(outside_geoms);
   }
+  // The robot's collision geoms, whose lowest corner is recorded (Simulator.lowest_point).
+  void watch_geoms(std::vector<int> geoms) { robot_geoms_ = std::move(geoms); }
+  // World forces at points fixed in bodies (Simulator.set_body_force with a point): rows of
+  // force and point (body frame), their moments recomputed every physics step.
+  void point_forces(std::vector<int> bodies, const RowMat& forces, const RowMat& points) {
+    force_bodies_ = std::move(bodies);
+    forces_ = forces;
+    force_points_ = points;
+  }
   bool check_com = true;
   bool fell = false;
   double fall_time = -1.0;
@@ -456,6 +466,7 @@ class Loop {
         }
         tau_.push_back(ctrl_.tau());
         q_.push_back(q);
+        record_lowest();
       }
       if (finish_task_ >= 0 &&
           (ctrl_.task_position(finish_task_) - finish_point_).squaredNorm() <= finish_radius2_)
@@ -467,7 +478,15 @@ class Loop {
       if (streak_ >= max_streak && !fell) return "qp failure";
       if (t >= t_limit) return "time limit";
       for (int k = 0; k < nj; ++k) d_->ctrl[k] = ctrl_.tau()[k];
-      for (int k = 0; k < steps_; ++k) mj_step(m_, d_);
+      for (int k = 0; k < steps_; ++k) {
+        if (force_bodies_.empty()) {
+          mj_step(m_, d_);
+        } else {  // split as Simulator.step does: the moments at the step's positions
+          mj_step1(m_, d_);
+          apply_point_forces();
+          mj_step2(m_, d_);
+        }
+      }
     }
   }
 
@@ -477,6 +496,8 @@ class Loop {
     ticks = 0;
     streak_ = 0;
     check_com = true;
+    lowest_z = std::numeric_limits<double>::infinity();
+    lowest_geom = -1;
     t_.clear();
     tau_.clear();
     q_.clear();
@@ -504,8 +525,48 @@ class Loop {
   double time = 0.0;
   int max_streak = 20;
   Vec last_q, last_v;
+  double lowest_z = std::numeric_limits<double>::infinity();
+  int lowest_geom = -1;
 
  private:
+  // Simulator.lowest_point: the lowest corner of each robot geom's bounding box.
+  void record_lowest() {
+    for (int g : robot_geoms_) {
+      const mjtNum* row = d_->geom_xmat + 9 * g + 6;
+      const mjtNum* aabb = m_->geom_aabb + 6 * g;
+      const double z = d_->geom_xpos[3 * g + 2] +
+                       (row[0] * aabb[0] + row[1] * aabb[1] + row[2] * aabb[2]) -
+                       (std::abs(row[0]) * aabb[3] + std::abs(row[1]) * aabb[4] +
+                        std::abs(row[2]) * aabb[5]);
+      if (z < lowest_z) {
+        lowest_z = z;
+        lowest_geom = g;
+      }
+    }
+  }
+
+  // Simulator.apply_point_forces: the force and its moment (p - CoM) x f about the CoM.
+  void apply_point_forces() {
+    for (size_t i = 0; i < force_bodies_.size(); ++i) {
+      const int b = force_bodies_[i];
+      const mjtNum* R = d_->xmat + 9 * b;
+      double r[3];
+      for (int k = 0; k < 3; ++k)
+        r[k] = d_->xpos[3 * b + k] +
+               (R[3 * k] * force_points_(i, 0) + R[3 * k + 1] * force_points_(i, 1) +
+                R[3 * k + 2] * force_points_(i, 2)) -
+               d_->xipos[3 * b + k];
+      mjtNum* out = d_->xfrc_applied + 6 * b;
+      const double fx = forces_(i, 0), fy = forces_(i, 1), fz = forces_(i, 2);
+      out[0] = fx;
+      out[1] = fy;
+      out[2] = fz;
+      out[3] = r[1] * fz - r[2] * fy;
+      out[4] = r[2] * fx - r[0] * fz;
+      out[5] = r[0] * fy - r[1] * fx;
+    }
+  }
+
   bool balance_lost() const {
     if (check_com && com_task_ >= 0) {
       const auto error = ctrl_.task_position(com_task_) -
@@ -535,6 +596,8 @@ class Loop {
   Vec finish_point_;
   double finish_radius2_ = 0.0, fall_error2_ = INF;
   std::vector<bool> outside_;
+  std::vector<int> robot_geoms_, force_bodies_;
+  RowMat forces_, force_points_;
   std::vector<double> t_;
   std::vector<Vec> tau_, q_;
   std::vector<std::vector<Vec>> x_, x_ref_;
@@ -563,6 +626,8 @@ PYBIND11_MODULE(_rollout, m) {
       .def("record", &Loop::record)
       .def("finish_when_near", &Loop::finish_when_near)
       .def("fall_rule", &Loop::fall_rule)
+      .def("watch_geoms", &Loop::watch_geoms)
+      .def("point_forces", &Loop::point_forces)
       .def("run", &Loop::run, py::call_guard<py::gil_scoped_release>())
       .def("reset", &Loop::reset)
       .def("series", &Loop::series)
@@ -573,5 +638,7 @@ PYBIND11_MODULE(_rollout, m) {
       .def_readonly("ticks", &Loop::ticks)
       .def_readonly("time", &Loop::time)
       .def_readonly("last_q", &Loop::last_q)
-      .def_readonly("last_v", &Loop::last_v);
+      .def_readonly("last_v", &Loop::last_v)
+      .def_readonly("lowest_z", &Loop::lowest_z)
+      .def_readonly("lowest_geom", &Loop::lowest_geom);
 }

@@ -55,6 +55,8 @@ class LoopRun:
     stop: str
     ticks: int
     qp_failures: int
+    lowest: tuple[float, int]
+    """(height, geom) of the robot's lowest collision-box corner over the recorded samples."""
 
 
 @dataclass
@@ -186,6 +188,7 @@ class Scenario:
         durations = {name: trajectories[name].duration for name in self.cost_tasks}
         cost = costs_from_series(series, goals, durations)
         t_end = float(series["t"][-1]) if len(series["t"]) else 0.0
+        lowest_z, lowest_geom = run.lowest if len(series["t"]) else (None, None)
         summary = {
             "scenario": self.name,
             "controller": self.controller,
@@ -200,6 +203,8 @@ class Scenario:
             "wall_s": wall,
             "rtf": t_end / wall if wall > 0 else math.inf,
             "com_final": ctrl.kin.com().tolist(),
+            "lowest_body_z": lowest_z,
+            "lowest_body": None if lowest_geom is None else sim.body_of_geom(lowest_geom),
             "stop_reason": run.stop,
             "error": run.error,
         }
@@ -219,6 +224,7 @@ class Scenario:
         kin = ctrl.kin
         followed = [(setup.tasks[name], traj) for name, traj in trajectories.items()]
         recorded = [setup.tasks[name] for name in self.cost_tasks]
+        lowest = (math.inf, -1)
         while True:
             t = sim.time
             if should_stop is not None and should_stop():
@@ -236,6 +242,7 @@ class Scenario:
             if recorder.due(t):
                 recorder.add(t, [task.position(kin) for task in recorded],
                              [task.ref_pos for task in recorded], command.tau, q)
+                lowest = min(lowest, sim.lowest_point())
             if self.finished(t, setup, trajectories):
                 stop = "success"
                 break
@@ -250,7 +257,8 @@ class Scenario:
             if t >= t_limit:
                 break
             sim.step(command.tau, steps)
-        return LoopRun(recorder.series(), fell, fall_time, error, stop, ticks, ctrl.failures)
+        return LoopRun(recorder.series(), fell, fall_time, error, stop, ticks, ctrl.failures,
+                       lowest)
 
     def _run_compiled(self, setup: Setup, trajectories, t_limit: float, should_stop) -> LoopRun:
         """The same loop in C++ (core.native), handing back to Python at the instants `events`
@@ -266,7 +274,7 @@ class Scenario:
             if should_stop is not None and should_stop():
                 raise RolloutAborted(f"stopped at t={t:.3f} s")
             self.on_tick(t, setup)
-            native.sync_contacts()
+            native.sync()
             loop.check_com = self.watches_com(t)
             pause = min([e for e in events if e > t] + [t + STOP_CHECK_PERIOD])
             status = loop.run(pause, t_limit)
@@ -280,7 +288,8 @@ class Scenario:
             setup.controller.kin.update(loop.last_q, loop.last_v)
         fall_time = loop.fall_time if loop.fell else None
         return LoopRun(native.series(self.cost_tasks), loop.fell, fall_time, error,
-                       error or status, loop.ticks, native.controller.failures)
+                       error or status, loop.ticks, native.controller.failures,
+                       (loop.lowest_z, loop.lowest_geom))
 
     @property
     def steps_per_tick(self) -> int:

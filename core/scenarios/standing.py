@@ -2,9 +2,10 @@
 
 The robot sits on a bench, feet flat on the floor, one controller contact point under each
 thigh. The CoM follows [seated, theta, goal]; the thigh contacts leave the controller at
-2.0 s. Success: the CoM within 3 cm of the goal; a fall (the CoM 10 cm off its reference, or
-a body other than the feet and thighs touching) ends the rollout. Optional external support:
-a constant (3.7, 0, 3.7) N on each forearm (5.23 N, 45 deg up and forward) for the whole motion.
+2.0 s. Success: the CoM within 3 cm of the goal; a fall (after the release the CoM 10 cm off
+its reference; at any time a body other than the feet and thighs touching the floor or bench)
+is recorded. Optional external support: a constant (3.7, 0, 3.7) N world force on each forearm
+(5.23 N, 45 deg up and forward) for the whole motion, near the wrist (`support_point`).
 
 The seat is made consistent before anything runs (the original posture tilts the soles and
 leaves one thigh above the bench): a small IK on the right leg flattens both soles on the
@@ -51,6 +52,12 @@ STAND_RADIUS = 0.03
 RISE = 0.15
 HEIGHT_MARK = 0.5
 SUPPORT_FORCE = np.array([3.7, 0.0, 3.7])
+SUPPORT_BEFORE_WRIST = 0.137 - 0.1
+"""The original's Gazebo plugin (apply_wrist_force) pushes at 0.1 m along the forearm frame's y
+axis of its iCub model, where that axis runs from the forearm's origin to the wrist, 0.137 m
+away (+y on the left, -y on the right): 3.7 cm before the wrist. In iCubGazeboV2_5 the forearm
+frame is turned (y crosses the forearm, the wrist lies along about +-x), so the same point is
+taken on the line from the forearm's origin to the wrist, this far (m) before the wrist."""
 GAINS = {  # task: (kp, weight, kd or None) from the reference page
     "com": (60.0, 1.0, None),
     "r_hand": (20.0, 1e-3, None),
@@ -185,9 +192,10 @@ class Standing(Scenario):
             task.set_reference(self._start[name])
         for contact in self._thighs:
             contact.active = True
-        force = SUPPORT_FORCE if self.support else np.zeros(3)
-        for side in "lr":
-            setup.sim.set_body_force(f"{side}_forearm", force)
+        if self.support:  # the simulator's reset cleared any force of the last rollout
+            for side in "lr":
+                setup.sim.set_body_force(f"{side}_forearm", SUPPORT_FORCE,
+                                         support_point(setup.robot, side))
 
     def on_tick(self, t, setup):
         if t >= RELEASE_TIME and self._thighs[0].active:
@@ -217,6 +225,14 @@ class Standing(Scenario):
 
     def events(self):
         return {"contact_release": RELEASE_TIME}
+
+
+def support_point(robot: RobotModel, side: str) -> np.ndarray:
+    """Where the support pushes, in the forearm's frame: SUPPORT_BEFORE_WRIST before the wrist
+    on the line from the frame's origin to it."""
+    forearm, wrist = robot.frame(f"{side}_forearm"), robot.frame(f"{side}_wrist_1")
+    to_wrist = forearm.placement.actInv(wrist.placement).translation
+    return to_wrist * (1.0 - SUPPORT_BEFORE_WRIST / np.linalg.norm(to_wrist))
 
 
 def _gains(task):

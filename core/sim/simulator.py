@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 
 from core.robot.model import RobotModel
-from core.sim.scene import Bench, SeatBox, build_spec
+from core.sim.scene import ROBOT_BITS, Bench, SeatBox, build_spec
 from core.sim.state_map import StateMap
 
 
@@ -19,13 +19,18 @@ class Simulator:
         self.state_map = StateMap(robot, self.model)
         self._body_names = [self.model.body(i).name for i in range(self.model.nbody)]
         self._outside: dict[frozenset[str], np.ndarray] = {}
+        self.robot_geoms = np.flatnonzero(self.model.geom_contype == ROBOT_BITS)
+        """The robot's collision geoms (sole, seat and link boxes)."""
+        self._clear_point_forces()
 
     @property
     def time(self) -> float:
         return float(self.data.time)
 
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """State (q, v) at rest from external forces: MuJoCo's reset clears them."""
         mujoco.mj_resetData(self.model, self.data)
+        self._clear_point_forces()
         self.state_map.to_mujoco(q, np.zeros(self.robot.nv) if v is None else v,
                                  self.data.qpos, self.data.qvel)
         mujoco.mj_forward(self.model, self.data)
@@ -35,17 +40,52 @@ class Simulator:
         return self.state_map.to_pinocchio(self.data.qpos, self.data.qvel)
 
     def step(self, tau: np.ndarray, steps: int = 1) -> None:
-        """Hold joint torques `tau` (Pinocchio joint order) for `steps` physics steps."""
+        """Hold joint torques `tau` (Pinocchio joint order) for `steps` physics steps. With
+        point forces, each step is split (mj_step1, mj_step2, the same as mj_step) to give them
+        their moment about the body's CoM at the positions that step integrates from."""
         self.data.ctrl[:] = tau
-        mujoco.mj_step(self.model, self.data, nstep=steps)
+        if not len(self.point_force_bodies):
+            mujoco.mj_step(self.model, self.data, nstep=steps)
+            return
+        for _ in range(steps):
+            mujoco.mj_step1(self.model, self.data)
+            self.apply_point_forces()
+            mujoco.mj_step2(self.model, self.data)
 
     def applied_torque(self) -> np.ndarray:
         """Torques the motors applied (after MuJoCo's clamping to the limits)."""
         return self.data.actuator_force.copy()
 
-    def set_body_force(self, body: str, force: np.ndarray) -> None:
-        """Constant world-frame force at the body's centre of mass (an external support)."""
-        self.data.xfrc_applied[self.model.body(body).id, :3] = force
+    def set_body_force(self, body: str, force, point=None) -> None:
+        """A constant world-frame force on a body (an external support), until the next reset:
+        at its centre of mass, or at `point` fixed in the body (its frame), whose moment about
+        the CoM is then recomputed as the body turns, every physics step."""
+        b = self.model.body(body).id
+        self.data.xfrc_applied[b] = 0.0
+        keep = self.point_force_bodies != b
+        self.point_force_bodies = self.point_force_bodies[keep]
+        self.point_forces, self.force_points = self.point_forces[keep], self.force_points[keep]
+        if point is None:
+            self.data.xfrc_applied[b, :3] = force
+            return
+        self.point_force_bodies = np.r_[self.point_force_bodies, b]
+        self.point_forces = np.vstack([self.point_forces, np.asarray(force, float)])
+        self.force_points = np.vstack([self.force_points, np.asarray(point, float)])
+        self.apply_point_forces()
+
+    def apply_point_forces(self) -> None:
+        """xfrc_applied of the point forces at the current positions (xpos, xmat, xipos):
+        the force, and its moment (p - CoM) x f with p = xpos + xmat @ point."""
+        b = self.point_force_bodies
+        data = self.data
+        points = data.xpos[b] + np.einsum("kij,kj->ki", data.xmat[b].reshape(-1, 3, 3),
+                                          self.force_points)
+        data.xfrc_applied[b, :3] = self.point_forces
+        data.xfrc_applied[b, 3:] = np.cross(points - data.xipos[b], self.point_forces)
+
+    def _clear_point_forces(self) -> None:
+        self.point_force_bodies = np.zeros(0, dtype=int)
+        self.point_forces, self.force_points = np.zeros((0, 3)), np.zeros((0, 3))
 
     def applied_wrench(self, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Total external force applied to the bodies, and its moment about `point` (world)."""
@@ -53,6 +93,20 @@ class Simulator:
         (fx, fy, fz), (rx, ry, rz) = applied[:, :3].T, (self.data.xipos - point).T
         lever = np.array([ry @ fz - rz @ fy, rz @ fx - rx @ fz, rx @ fy - ry @ fx])
         return applied[:, :3].sum(axis=0), applied[:, 3:].sum(axis=0) + lever
+
+    def lowest_point(self) -> tuple[float, int]:
+        """(height, geom) of the lowest corner of the robot's collision boxes (each geom's
+        bounding box, which for a box is the box), as MuJoCo placed them in its last step."""
+        g = self.robot_geoms
+        row = self.data.geom_xmat[g, 6:]  # the world z row of each geom's rotation
+        aabb = self.model.geom_aabb[g]
+        z = (self.data.geom_xpos[g, 2] + (row * aabb[:, :3]).sum(axis=1)
+             - (np.abs(row) * aabb[:, 3:]).sum(axis=1))
+        i = int(np.argmin(z))
+        return float(z[i]), int(g[i])
+
+    def body_of_geom(self, geom: int) -> str:
+        return self._body_names[self.model.geom_bodyid[geom]]
 
     def contact_bodies(self) -> set[str]:
         """Names of robot bodies touching the environment now."""
