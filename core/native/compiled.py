@@ -81,9 +81,7 @@ class CompiledRollout:
         the simulator's point forces."""
         for i, c in enumerate(self.contacts):
             self.controller.set_active(i, c.active)
-        sim = self.sim
-        self.loop.point_forces(sim.point_force_bodies.tolist(), sim.point_forces,
-                               sim.force_points)
+        self.loop.point_forces(*self.sim.point_forces())
 
     def series(self, recorded: tuple[str, ...]) -> dict[str, np.ndarray]:
         """The recorded samples, keyed as `core.rollout.Recorder.series` keys them."""

@@ -44,7 +44,7 @@ class Simulator:
         point forces, each step is split (mj_step1, mj_step2, the same as mj_step) to give them
         their moment about the body's CoM at the positions that step integrates from."""
         self.data.ctrl[:] = tau
-        if not len(self.point_force_bodies):
+        if not self._applied:
             mujoco.mj_step(self.model, self.data, nstep=steps)
             return
         for _ in range(steps):
@@ -62,30 +62,38 @@ class Simulator:
         the CoM is then recomputed as the body turns, every physics step."""
         b = self.model.body(body).id
         self.data.xfrc_applied[b] = 0.0
-        keep = self.point_force_bodies != b
-        self.point_force_bodies = self.point_force_bodies[keep]
-        self.point_forces, self.force_points = self.point_forces[keep], self.force_points[keep]
+        self._point_forces.pop(b, None)
         if point is None:
             self.data.xfrc_applied[b, :3] = force
-            return
-        self.point_force_bodies = np.r_[self.point_force_bodies, b]
-        self.point_forces = np.vstack([self.point_forces, np.asarray(force, float)])
-        self.force_points = np.vstack([self.force_points, np.asarray(point, float)])
+        else:
+            self._point_forces[b] = (np.array(force, float), np.array(point, float))
+        data = self.data  # row views, so that a physics step writes in place
+        self._applied = [(f, p, data.xfrc_applied[b, :3], data.xfrc_applied[b, 3:], data.xpos[b],
+                          data.xmat[b], data.xipos[b]) for b, (f, p) in self._point_forces.items()]
         self.apply_point_forces()
 
+    def point_forces(self) -> tuple[list[int], np.ndarray, np.ndarray]:
+        """The forces at points: (bodies, forces, points in the bodies' frames)."""
+        values = list(self._point_forces.values())
+        return (list(self._point_forces), np.array([f for f, _ in values]).reshape(-1, 3),
+                np.array([p for _, p in values]).reshape(-1, 3))
+
     def apply_point_forces(self) -> None:
-        """xfrc_applied of the point forces at the current positions (xpos, xmat, xipos):
-        the force, and its moment (p - CoM) x f with p = xpos + xmat @ point."""
-        b = self.point_force_bodies
-        data = self.data
-        points = data.xpos[b] + np.einsum("kij,kj->ki", data.xmat[b].reshape(-1, 3, 3),
-                                          self.force_points)
-        data.xfrc_applied[b, :3] = self.point_forces
-        data.xfrc_applied[b, 3:] = np.cross(points - data.xipos[b], self.point_forces)
+        """xfrc_applied of the point forces at the current positions (xpos, xmat, xipos): the
+        force, and its moment r x f about the CoM, r = xpos + xmat @ point - xipos (MuJoCo's
+        3-vector functions: a tenth of NumPy's time on such small arrays)."""
+        lever = self._lever
+        for force, point, out_force, out_moment, xpos, xmat, xipos in self._applied:
+            mujoco.mju_mulMatVec3(lever, xmat, point)
+            np.add(lever, xpos, out=lever)
+            np.subtract(lever, xipos, out=lever)
+            out_force[:] = force
+            mujoco.mju_cross(out_moment, lever, force)
 
     def _clear_point_forces(self) -> None:
-        self.point_force_bodies = np.zeros(0, dtype=int)
-        self.point_forces, self.force_points = np.zeros((0, 3)), np.zeros((0, 3))
+        self._point_forces: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._applied: list[tuple[np.ndarray, ...]] = []
+        self._lever = np.zeros(3)
 
     def applied_wrench(self, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Total external force applied to the bodies, and its moment about `point` (world)."""

@@ -135,7 +135,7 @@ def test_a_force_at_a_point_keeps_its_moment_as_the_body_turns(reaching):
     turned = np.arccos((np.trace(start.reshape(3, 3).T @ data.xmat[body].reshape(3, 3)) - 1) / 2)
     assert turned > 0.2
     sim.reset(q0)  # a reset clears the forces
-    assert not data.xfrc_applied.any() and len(sim.point_force_bodies) == 0
+    assert not data.xfrc_applied.any() and not sim.point_forces()[0]
 
 
 def test_support_pushes_near_each_wrist(standing):
