@@ -567,11 +567,12 @@ class Loop {
     }
   }
 
+  // Scenario.balance_lost: the CoM rule where the CoM is watched, else forbidden contacts.
   bool balance_lost() const {
     if (check_com && com_task_ >= 0) {
       const auto error = ctrl_.task_position(com_task_) -
                          ctrl_.task_reference(com_task_).row(0).transpose();
-      if (error.squaredNorm() > fall_error2_) return true;
+      return error.squaredNorm() > fall_error2_;
     }
     for (int i = 0; i < d_->ncon; ++i)
       if (outside_[d_->contact[i].geom[0]] || outside_[d_->contact[i].geom[1]]) return true;

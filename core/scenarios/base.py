@@ -67,7 +67,8 @@ class Setup:
     tasks: dict[str, Task]
     q0: np.ndarray
     allowed_contacts: frozenset[str]
-    """Bodies that may touch the environment; any other body touching it means a fall."""
+    """Bodies that may touch the environment while the CoM is not watched; any other body
+    touching it then means a fall."""
 
 
 class Scenario:
@@ -125,8 +126,8 @@ class Scenario:
         return None
 
     def watches_com(self, t: float) -> bool:
-        """Whether a CoM far from its reference counts as a fall at time t (it may change only
-        at the instants `events` lists)."""
+        """Whether a CoM far from its reference counts as a fall at time t, else a forbidden
+        contact does (it may change only at the instants `events` lists)."""
         return True
 
     def finished(self, t: float, setup: Setup, trajectories) -> bool:
@@ -138,13 +139,14 @@ class Scenario:
         return error @ error <= radius**2
 
     def balance_lost(self, t: float, setup: Setup) -> bool:
-        """Fallen: the CoM far from its reference (when watched), or a body that may not touch
-        the environment does."""
+        """Fallen: the CoM far from its reference where it is watched; where it is not (seated),
+        a body that may not touch the floor or bench does. Where the CoM is watched, a touch
+        (a hand brushing the bench, a calf grazing it as the knees straighten) is no fall: the
+        CoM tells whether balance was lost."""
         if self.watches_com(t):
             com = setup.tasks["com"]
             error = com.position(setup.controller.kin) - com.ref_pos
-            if error @ error > FALL_COM_ERROR**2:
-                return True
+            return bool(error @ error > FALL_COM_ERROR**2)
         return setup.sim.touches_outside(setup.allowed_contacts)
 
     def summarise(self, series: dict, setup: Setup, trajectories, fell: bool) -> dict:

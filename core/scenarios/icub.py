@@ -14,6 +14,8 @@ HAND_OFFSET = (0.05, 0.0, 0.0)
 """The hand task point: 5 cm along x of `r_hand` / `l_hand`."""
 FOOT_BODIES = frozenset({"l_ankle_2", "r_ankle_2"})
 """MuJoCo bodies carrying the soles (the URDF's foot links are fused into them)."""
+HAND_BODIES = frozenset({"l_forearm", "r_forearm"})
+"""MuJoCo bodies carrying the hands (the locked wrists fuse forearm, wrist and hand)."""
 
 
 def arm_posture(values) -> dict[str, float]:

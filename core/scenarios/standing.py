@@ -3,9 +3,9 @@
 The robot sits on a bench, feet flat on the floor, one controller contact point under each
 thigh. The CoM follows [seated, theta, goal]; the thigh contacts leave the controller at
 2.0 s. Success: the CoM within 3 cm of the goal; a fall (after the release the CoM 10 cm off
-its reference; at any time a body other than the feet and thighs touching the floor or bench)
-is recorded. Optional external support: a constant (3.7, 0, 3.7) N world force on each forearm
-(5.23 N, 45 deg up and forward) for the whole motion, near the wrist (`support_point`).
+its reference; before it a body other than the feet, thighs and hands touching the floor or
+bench) is recorded. Optional external support: a constant (3.7, 0, 3.7) N world force on each
+forearm (5.23 N, 45 deg up and forward) for the whole motion, near the wrist (`support_point`).
 
 The seat is made consistent before anything runs (the original posture tilts the soles and
 leaves one thigh above the bench): a small IK on the right leg flattens both soles on the
@@ -27,6 +27,7 @@ from core.robot.model import RobotModel, load_robot
 from core.scenarios.base import Scenario, Setup
 from core.scenarios.icub import (
     FOOT_BODIES,
+    HAND_BODIES,
     HAND_OFFSET,
     arm_posture,
     controlled,
@@ -67,6 +68,10 @@ GAINS = {  # task: (kp, weight, kd or None) from the reference page
 }
 SETTLE_TIME, SETTLE_KP, SETTLE_KD = 0.5, 300.0, 10.0
 THIGH_BODIES = frozenset({"l_upper_leg", "r_upper_leg"})
+SEATED_CONTACTS = FOOT_BODIES | THIGH_BODIES | HAND_BODIES
+"""Bodies that may touch the floor or bench while seated: the seat, and the hands, which reach
+the floor in deep forward leans (a touch, not a fall); the pelvis, trunk, head, shoulders or
+shins touching means the robot has left its seat."""
 
 
 def seated_posture() -> dict[str, float]:
@@ -180,7 +185,7 @@ class Standing(Scenario):
         self._start = {name: task.position(ctrl.kin) for name, task in tasks.items()}
         sim = Simulator(robot, bench=Bench(self.bench_x, self.bench_top),
                         seat_boxes=_seat_boxes(), visual=self.visual)
-        return Setup(robot, sim, ctrl, tasks, self._q0, FOOT_BODIES | THIGH_BODIES)
+        return Setup(robot, sim, ctrl, tasks, self._q0, SEATED_CONTACTS)
 
     def trajectories(self, theta, setup):
         waypoints = np.vstack([self._start["com"], theta, self.goal])

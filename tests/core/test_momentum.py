@@ -139,7 +139,9 @@ def test_help_along_the_motion_makes_v_decrease_faster_and_the_robot_rise_sooner
     helped, V_helped, alpha = lifted_run((0.0, 0.0, LIFT))
     assert helped.summary["stood"]
     assert alpha.min() < 0 < alpha.max()  # kept while it reduces the error, cancelled otherwise
-    assert V_helped.sum() < 0.6 * V_plain.sum()  # eq. 7: V decreases faster
+    # eq. 7: V decreases faster (0.61 of it; 0.49 before every link collided: the unhelped
+    # robot's hands now reach the floor just after the release, a help of its own)
+    assert V_helped.sum() < 0.65 * V_plain.sum()
     assert V_helped.max() < 0.6 * V_plain.max()
     assert helped.summary["time_to_height"] < plain.summary["time_to_height"]
     # The same lift wholly cancelled (eq. 4's servo alone, as feedback linearisation does) is
@@ -154,9 +156,11 @@ def test_a_force_against_the_motion_is_cancelled_as_without_help(unhelped):
     pushed, V_pushed, _ = lifted_run((0.0, 0.0, -LIFT / 2))
     s = pushed.summary
     assert s["stood"]
-    assert s["time_to_height"] == pytest.approx(plain.summary["time_to_height"], abs=0.021)
     n = min(len(pushed.series["com"]), len(plain.series["com"]))
     assert np.abs(pushed.series["com"][:n] - plain.series["com"][:n]).max() < 0.01
+    # Near z = 0.5 m the CoM rises at a few cm/s: the 6 mm by which the pushed one trails there
+    # (its hands, unlike the unpushed robot's, do not both reach the floor) is 0.07 s.
+    assert s["time_to_height"] == pytest.approx(plain.summary["time_to_height"], abs=0.1)
     assert V_pushed.sum() == pytest.approx(V_plain.sum(), rel=0.25)
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from core.scenarios.icub import FOOT_BODIES
 from core.scenarios.reaching import Reaching
-from core.scenarios.standing import THIGH_BODIES, Standing, support_point
+from core.scenarios.standing import SEATED_CONTACTS, THIGH_BODIES, Standing, support_point
 from core.sim.scene import CLEARANCE, Bench, link_shapes
 from core.sim.simulator import Simulator
 
@@ -74,16 +74,21 @@ def test_only_the_sole_and_seat_boxes_touch_at_the_start(name, request):
     assert sim.contact_bodies() <= FOOT_BODIES | THIGH_BODIES
 
 
-def test_a_shin_on_the_bench_while_seated_is_a_forbidden_contact(standing):
-    """The fall rule sees a link box: a bench moved under the seated robot's shins."""
+@pytest.mark.parametrize(("link", "bodies", "fall"), [
+    ("l_lower_leg", {"l_lower_leg", "r_lower_leg"}, True),
+    ("l_hand", {"l_forearm", "r_forearm"}, False),
+])
+def test_what_touches_the_bench_while_seated(standing, link, bodies, fall):
+    """The fall rule sees the link boxes: a bench moved under the seated robot's shins is a
+    forbidden contact, under its hands a touch."""
     robot, q0 = standing.setup.robot, standing.setup.q0
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, q0)
-    shin = data.oMf[robot.model.getFrameId("l_lower_leg")].translation
-    sim = Simulator(robot, bench=Bench(x=shin[0], top=shin[2]), visual=False)
+    at = data.oMf[robot.model.getFrameId(link)].translation
+    sim = Simulator(robot, bench=Bench(x=at[0], top=at[2]), visual=False)
     sim.reset(q0)
-    assert {"l_lower_leg", "r_lower_leg"} <= sim.contact_bodies()
-    assert sim.touches_outside(FOOT_BODIES | THIGH_BODIES)
+    assert bodies <= sim.contact_bodies()
+    assert sim.touches_outside(SEATED_CONTACTS) == fall
 
 
 def test_a_pushed_over_robot_lies_on_the_floor(reaching):
