@@ -5,8 +5,8 @@ a torque motor per controlled joint, box soles whose bottom corners are the cont
 contact points per foot, optional seat boxes under the thighs and a bench, a floor. The URDF's
 collision meshes become boxes that MuJoCo's compiler fits to them (`link_shapes`), so that every
 link can touch the floor and the bench and a fallen robot lies on them; visual meshes are kept
-for rendering. Robot geoms do not collide with each other: contype/conaffinity bits let them
-touch only the environment.
+for rendering. Robot geoms do not collide with each other: MuJoCo tests only the explicit pairs
+(each robot box with the floor and the bench), not all geoms against each other.
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ import pinocchio as pin
 from core.robot.model import ARMATURE, RobotModel, share_dir, urdf_path
 
 TIMESTEP = 0.001
-ROBOT_BITS, WORLD_BITS = 2, 1
+COLLISION_GROUP = 3
+"""The geom group of the robot's collision boxes (hidden in renders)."""
 SOLE_CORNERS = np.array([[x, y, 0.0] for x in (-0.02, 0.06) for y in (-0.02, 0.02)])
 """Contact points of each foot in its sole frame (x in {-0.02, 0.06}, y in {-0.02, 0.02})."""
 SOLE_THICKNESS = 0.004
@@ -161,19 +162,36 @@ def build_spec(robot: RobotModel, bench: Bench | None = None,
         spec.body(body).add_site(name=name, pos=placement.translation,
                                  quat=pin.Quaternion(placement.rotation).coeffs()[[3, 0, 1, 2]])
     world = spec.worldbody
-    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.05],
-                   contype=WORLD_BITS, conaffinity=ROBOT_BITS, rgba=[0.8, 0.8, 0.8, 1])
+    environment = [world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE,
+                                  size=[3, 3, 0.05], contype=0, conaffinity=0,
+                                  rgba=[0.8, 0.8, 0.8, 1])]
     world.add_light(pos=[0, 0, 3], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
     if bench is not None:
         sx, sy, sz = bench.size
-        world.add_geom(name="bench", type=mujoco.mjtGeom.mjGEOM_BOX,
-                       size=[sx / 2, sy / 2, sz / 2], pos=[bench.x, 0, bench.top - sz / 2],
-                       contype=WORLD_BITS, conaffinity=ROBOT_BITS, rgba=[0.5, 0.3, 0.2, 1])
+        environment.append(world.add_geom(
+            name="bench", type=mujoco.mjtGeom.mjGEOM_BOX, size=[sx / 2, sy / 2, sz / 2],
+            pos=[bench.x, 0, bench.top - sz / 2], contype=0, conaffinity=0,
+            rgba=[0.5, 0.3, 0.2, 1]))
         world.add_geom(name="bench_leg", type=mujoco.mjtGeom.mjGEOM_BOX,
                        size=[sx / 4, sy / 2, (bench.top - sz) / 2],
                        pos=[bench.x, 0, (bench.top - sz) / 2], contype=0, conaffinity=0,
                        rgba=[0.4, 0.25, 0.15, 1])
+    _add_pairs(spec, [g for g in spec.geoms if g.group == COLLISION_GROUP], environment)
     return spec
+
+
+def _add_pairs(spec: mujoco.MjSpec, robot: list, environment: list) -> None:
+    """Each robot box against each environment geom, with the contact parameters MuJoCo would
+    mix from the two geoms (friction the larger, here equal; solref the box's where it has
+    priority, else the default both carry). Explicit pairs skip MuJoCo's broad phase, which
+    with 40 boxes cost more than the contacts themselves (+18 % of a step against +4-6 %)."""
+    for box in robot:
+        for other in environment:
+            pair = spec.add_pair(geomname1=other.name, geomname2=box.name)
+            pair.friction = [box.friction[0], box.friction[0], box.friction[1], box.friction[2],
+                             box.friction[2]]
+            if box.priority > other.priority:
+                pair.solref = box.solref
 
 
 def _add_sole_box(spec: mujoco.MjSpec, robot: RobotModel, sole: str):
@@ -196,8 +214,8 @@ def _add_box(spec, robot, link, placement, half_size, name=None, in_body=False,
     return spec.body(_body_of(robot, frame.joint)).add_geom(
         name=name or f"{link}_seat", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half_size),
         pos=placement.translation, quat=pin.Quaternion(placement.rotation).coeffs()[[3, 0, 1, 2]],
-        contype=ROBOT_BITS, conaffinity=WORLD_BITS, friction=[1.0, 0.005, 0.0001],
-        rgba=list(rgba), group=3)
+        contype=0, conaffinity=0, friction=[1.0, 0.005, 0.0001], rgba=list(rgba),
+        group=COLLISION_GROUP)
 
 
 def _placement(geom: mujoco.MjsGeom) -> pin.SE3:

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 
 from core.robot.model import RobotModel
-from core.sim.scene import ROBOT_BITS, Bench, SeatBox, build_spec
+from core.sim.scene import COLLISION_GROUP, Bench, SeatBox, build_spec
 from core.sim.state_map import StateMap
 
 
@@ -19,7 +19,8 @@ class Simulator:
         self.state_map = StateMap(robot, self.model)
         self._body_names = [self.model.body(i).name for i in range(self.model.nbody)]
         self._outside: dict[frozenset[str], np.ndarray] = {}
-        self.robot_geoms = np.flatnonzero(self.model.geom_contype == ROBOT_BITS)
+        self.robot_geoms = np.flatnonzero((self.model.geom_group == COLLISION_GROUP)
+                                          & (self.model.geom_bodyid > 0))
         """The robot's collision geoms (sole, seat and link boxes)."""
         self._clear_point_forces()
 

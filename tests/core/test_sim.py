@@ -44,10 +44,13 @@ def test_every_link_has_a_collision_box(reaching):
 
 def test_robot_boxes_never_touch_each_other(standing):
     """No robot-robot contact (a hand on a thigh is not a contact), though neighbouring boxes
-    overlap at the joints."""
+    overlap at the joints: only the explicit pairs, each robot box with the floor and the
+    bench, are tested."""
     sim = standing.setup.sim
     model = sim.model
     geoms = sim.robot_geoms
+    assert set(model.pair_geom2) == set(geoms) and model.npair == 2 * len(geoms)
+    assert not model.geom_contype.any() and not model.geom_conaffinity.any()
     sim.reset(standing.setup.q0)
     overlapping = [(a, b) for i, a in enumerate(geoms) for b in geoms[i + 1:]
                    if mujoco.mj_geomDistance(model, sim.data, a, b, 0.01, None) < 0]
@@ -65,7 +68,7 @@ def test_only_the_sole_and_seat_boxes_touch_at_the_start(name, request):
     sim = scenario.setup.sim
     model = sim.model
     sim.reset(scenario.setup.q0)
-    world = [g for g in range(model.ngeom) if model.geom_bodyid[g] == 0 and model.geom_contype[g]]
+    world = set(model.pair_geom1)  # the floor and the bench
     for g in sim.robot_geoms:
         if model.geom(g).name.endswith("_shape"):
             gap = min(mujoco.mj_geomDistance(model, sim.data, g, w, 0.1, None) for w in world)
