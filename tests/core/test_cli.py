@@ -12,7 +12,7 @@ import pytest
 from core import cli
 
 SUMMARY_FIELDS = {"attained", "fell", "t_end", "hand_error_final", "com_final", "qp_failures",
-                  "wall_s", "rtf"}
+                  "wall_s", "rtf", "lowest_body_z", "lowest_body"}
 
 
 def tcopt(argv: list[str]) -> int:
@@ -45,6 +45,7 @@ def test_simulate_standing_json(capsys):
     summary = json.loads(capsys.readouterr().out)
     assert {"stood", "fell", "fall_time", "time_to_height", "support"} <= set(summary)
     assert summary["support"] is True
+    assert summary["fell"] and -0.02 < summary["lowest_body_z"] < 0.0  # lies on floor and bench
 
 
 def test_optimize_reaching_json(capsys):
