@@ -157,7 +157,7 @@ def build_spec(robot: RobotModel, bench: Bench | None = None,
             placement = _inside(placement, shape.half_size, face)
         geom = _add_box(spec, robot, shape.link, placement, shape.half_size,
                         name=f"{shape.link}_shape", in_body=True, rgba=(0.9, 0.4, 0.2, 0.4))
-        geom.solref, geom.priority = SHAPE_SOLREF, 1  # priority: its solref, not a mix
+        geom.solref = SHAPE_SOLREF
     for name, (body, placement) in (sites or {}).items():
         spec.body(body).add_site(name=name, pos=placement.translation,
                                  quat=pin.Quaternion(placement.rotation).coeffs()[[3, 0, 1, 2]])
@@ -181,17 +181,16 @@ def build_spec(robot: RobotModel, bench: Bench | None = None,
 
 
 def _add_pairs(spec: mujoco.MjSpec, robot: list, environment: list) -> None:
-    """Each robot box against each environment geom, with the contact parameters MuJoCo would
-    mix from the two geoms (friction the larger, here equal; solref the box's where it has
-    priority, else the default both carry). Explicit pairs skip MuJoCo's broad phase, which
-    with 40 boxes cost more than the contacts themselves (+18 % of a step against +4-6 %)."""
+    """Each robot box against each environment geom, with the box's friction and solref (the
+    floor and bench carry MuJoCo's defaults: the sole and seat boxes' too, the link boxes'
+    stiffer solref applies). Explicit pairs skip MuJoCo's broad phase, which with 40 boxes
+    made a step 18 % costlier, the pairs 4-6 %."""
     for box in robot:
         for other in environment:
             pair = spec.add_pair(geomname1=other.name, geomname2=box.name)
-            pair.friction = [box.friction[0], box.friction[0], box.friction[1], box.friction[2],
-                             box.friction[2]]
-            if box.priority > other.priority:
-                pair.solref = box.solref
+            slide, spin, roll = box.friction
+            pair.friction = [slide, slide, spin, roll, roll]
+            pair.solref = box.solref
 
 
 def _add_sole_box(spec: mujoco.MjSpec, robot: RobotModel, sole: str):
