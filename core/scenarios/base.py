@@ -57,6 +57,8 @@ class LoopRun:
     stop: str
     ticks: int
     qp_failures: int
+    lowest: tuple[float, int]
+    """(height, geom) of the robot's lowest collision-box corner over the recorded samples."""
 
 
 @dataclass
@@ -67,7 +69,8 @@ class Setup:
     tasks: dict[str, Task]
     q0: np.ndarray
     allowed_contacts: frozenset[str]
-    """Bodies that may touch the environment; any other body touching it means a fall."""
+    """Bodies that may touch the environment while the CoM is not watched; any other body
+    touching it then means a fall."""
 
 
 class Scenario:
@@ -132,8 +135,8 @@ class Scenario:
         return None
 
     def watches_com(self, t: float) -> bool:
-        """Whether a CoM far from its reference counts as a fall at time t (it may change only
-        at the instants `events` lists)."""
+        """Whether a CoM far from its reference counts as a fall at time t, else a forbidden
+        contact does (it may change only at the instants `events` lists)."""
         return True
 
     def finished(self, t: float, setup: Setup, trajectories) -> bool:
@@ -145,13 +148,14 @@ class Scenario:
         return error @ error <= radius**2
 
     def balance_lost(self, t: float, setup: Setup) -> bool:
-        """Fallen: the CoM far from its reference (when watched), or a body that may not touch
-        the environment does."""
+        """Fallen: the CoM far from its reference where it is watched; where it is not (seated),
+        a body that may not touch the floor or bench does. Where the CoM is watched, a touch
+        (a hand brushing the bench, a calf grazing it as the knees straighten) is no fall: the
+        CoM tells whether balance was lost."""
         if self.watches_com(t):
             com = setup.tasks["com"]
             error = com.position(setup.controller.kin) - com.ref_pos
-            if error @ error > FALL_COM_ERROR**2:
-                return True
+            return bool(error @ error > FALL_COM_ERROR**2)
         return setup.sim.touches_outside(setup.allowed_contacts)
 
     def summarise(self, series: dict, setup: Setup, trajectories, fell: bool) -> dict:
@@ -197,6 +201,7 @@ class Scenario:
         durations = {name: trajectories[name].duration for name in self.cost_tasks}
         cost = costs_from_series(series, goals, durations, self.convention)
         t_end = float(series["t"][-1]) if len(series["t"]) else 0.0
+        lowest_z, lowest_geom = run.lowest if len(series["t"]) else (None, None)
         summary = {
             "scenario": self.name,
             "controller": self.controller,
@@ -212,6 +217,8 @@ class Scenario:
             "wall_s": wall,
             "rtf": t_end / wall if wall > 0 else math.inf,
             "com_final": ctrl.kin.com().tolist(),
+            "lowest_body_z": lowest_z,
+            "lowest_body": None if lowest_geom is None else sim.body_of_geom(lowest_geom),
             "stop_reason": run.stop,
             "error": run.error,
         }
@@ -231,6 +238,7 @@ class Scenario:
         kin = ctrl.kin
         followed = [(setup.tasks[name], traj) for name, traj in trajectories.items()]
         recorded = [setup.tasks[name] for name in self.cost_tasks]
+        lowest = (math.inf, -1)
         while True:
             t = sim.time
             if should_stop is not None and should_stop():
@@ -248,6 +256,7 @@ class Scenario:
             if recorder.due(t):
                 recorder.add(t, [task.position(kin) for task in recorded],
                              [task.ref_pos for task in recorded], command.tau, q)
+                lowest = min(lowest, sim.lowest_point())
             if self.finished(t, setup, trajectories):
                 stop = "success"
                 break
@@ -262,7 +271,8 @@ class Scenario:
             if t >= t_limit:
                 break
             sim.step(command.tau, steps)
-        return LoopRun(recorder.series(), fell, fall_time, error, stop, ticks, ctrl.failures)
+        return LoopRun(recorder.series(), fell, fall_time, error, stop, ticks, ctrl.failures,
+                       lowest)
 
     def _run_compiled(self, setup: Setup, trajectories, t_limit: float, should_stop) -> LoopRun:
         """The same loop in C++ (core.native), handing back to Python at the instants `events`
@@ -278,7 +288,7 @@ class Scenario:
             if should_stop is not None and should_stop():
                 raise RolloutAborted(f"stopped at t={t:.3f} s")
             self.on_tick(t, setup)
-            native.sync_contacts()
+            native.sync()
             loop.check_com = self.watches_com(t)
             pause = min([e for e in events if e > t] + [t + STOP_CHECK_PERIOD])
             status = loop.run(pause, t_limit)
@@ -292,7 +302,8 @@ class Scenario:
             setup.controller.kin.update(loop.last_q, loop.last_v)
         fall_time = loop.fall_time if loop.fell else None
         return LoopRun(native.series(self.cost_tasks), loop.fell, fall_time, error,
-                       error or status, loop.ticks, native.controller.failures)
+                       error or status, loop.ticks, native.controller.failures,
+                       (loop.lowest_z, loop.lowest_geom))
 
     @property
     def steps_per_tick(self) -> int:

@@ -2,9 +2,10 @@
 
 The robot sits on a bench, feet flat on the floor, one controller contact point under each
 thigh. The CoM follows [seated, theta, goal]; the thigh contacts leave the controller at
-2.0 s. Success: the CoM within 3 cm of the goal; a fall (the CoM 10 cm off its reference, or
-a body other than the feet and thighs touching) ends the rollout. Optional external support:
-a constant (3.7, 0, 3.7) N on each forearm (5.23 N, 45 deg up and forward) for the whole motion.
+2.0 s. Success: the CoM within 3 cm of the goal; a fall (after the release the CoM 10 cm off
+its reference; before it a body other than the feet, thighs and hands touching the floor or
+bench) is recorded. Optional external support: a constant (3.7, 0, 3.7) N world force on each
+forearm (5.23 N, 45 deg up and forward) for the whole motion, near the wrist (`support_point`).
 
 The seat is made consistent before anything runs (the original posture tilts the soles and
 leaves one thigh above the bench): a small IK on the right leg flattens both soles on the
@@ -26,6 +27,7 @@ from core.robot.model import RobotModel, load_robot
 from core.scenarios.base import Scenario, Setup
 from core.scenarios.icub import (
     FOOT_BODIES,
+    HAND_BODIES,
     HAND_OFFSET,
     arm_posture,
     controlled,
@@ -51,6 +53,12 @@ STAND_RADIUS = 0.03
 RISE = 0.15
 HEIGHT_MARK = 0.5
 SUPPORT_FORCE = np.array([3.7, 0.0, 3.7])
+SUPPORT_BEFORE_WRIST = 0.137 - 0.1
+"""The original's Gazebo plugin (apply_wrist_force) pushes at 0.1 m along the forearm frame's y
+axis of its iCub model, where that axis runs from the forearm's origin to the wrist, 0.137 m
+away (+y on the left, -y on the right): 3.7 cm before the wrist. In iCubGazeboV2_5 the forearm
+frame is turned (y crosses the forearm, the wrist lies along about +-x), so the same point is
+taken on the line from the forearm's origin to the wrist, this far (m) before the wrist."""
 GAINS = {  # task: (kp, weight, kd or None) from the reference page
     "com": (60.0, 1.0, None),
     "r_hand": (20.0, 1e-3, None),
@@ -60,6 +68,10 @@ GAINS = {  # task: (kp, weight, kd or None) from the reference page
 }
 SETTLE_TIME, SETTLE_KP, SETTLE_KD = 0.5, 300.0, 10.0
 THIGH_BODIES = frozenset({"l_upper_leg", "r_upper_leg"})
+SEATED_CONTACTS = FOOT_BODIES | THIGH_BODIES | HAND_BODIES
+"""Bodies that may touch the floor or bench while seated: the seat, and the hands, which reach
+the floor in deep forward leans (a touch, not a fall); the pelvis, trunk, head, shoulders or
+shins touching means the robot has left its seat."""
 
 
 def seated_posture() -> dict[str, float]:
@@ -172,7 +184,7 @@ class Standing(Scenario):
         self._start = {name: task.position(ctrl.kin) for name, task in tasks.items()}
         sim = Simulator(robot, bench=Bench(self.bench_x, self.bench_top),
                         seat_boxes=_seat_boxes(), visual=self.visual)
-        return Setup(robot, sim, ctrl, tasks, self._q0, FOOT_BODIES | THIGH_BODIES)
+        return Setup(robot, sim, ctrl, tasks, self._q0, SEATED_CONTACTS)
 
     def trajectories(self, theta, setup):
         waypoints = np.vstack([self._start["com"], theta, self.goal])
@@ -184,9 +196,10 @@ class Standing(Scenario):
             task.set_reference(self._start[name])
         for contact in self._thighs:
             contact.active = True
-        force = SUPPORT_FORCE if self.support else np.zeros(3)
-        for side in "lr":
-            setup.sim.set_body_force(f"{side}_forearm", force)
+        if self.support:  # the simulator's reset cleared any force of the last rollout
+            for side in "lr":
+                setup.sim.set_body_force(f"{side}_forearm", SUPPORT_FORCE,
+                                         support_point(setup.robot, side))
 
     def on_tick(self, t, setup):
         if t >= RELEASE_TIME and self._thighs[0].active:
@@ -216,6 +229,14 @@ class Standing(Scenario):
 
     def events(self):
         return {"contact_release": RELEASE_TIME}
+
+
+def support_point(robot: RobotModel, side: str) -> np.ndarray:
+    """Where the support pushes, in the forearm's frame: SUPPORT_BEFORE_WRIST before the wrist
+    on the line from the frame's origin to it."""
+    forearm, wrist = robot.frame(f"{side}_forearm"), robot.frame(f"{side}_wrist_1")
+    to_wrist = forearm.placement.actInv(wrist.placement).translation
+    return to_wrist * (1.0 - SUPPORT_BEFORE_WRIST / np.linalg.norm(to_wrist))
 
 
 def _gains(task):
