@@ -22,15 +22,18 @@ sampler=$!
 
 stamp() { echo "$(date -u +%T) $*" | tee -a "$runs/timeline.log"; }
 : > "$runs/timeline.log"
-scoring=(--cost-convention original)
+# The four standing studies at once (BO asks one point at a time: two studies keep both
+# workers busy), then each sweep alone.
+stamp "standing studies"
+ids=()
 for solver in bo cmaes; do
     preset=(); [ "$solver" = bo ] && preset=(--bo-preset original)
     for support in "" --support; do
-        stamp "standing $solver ${support:-without support}"
-        tcopt submit standing --solver "$solver" $support "${scoring[@]}" "${preset[@]}" \
-            --name "standing $solver${support:+ support}" --follow
+        ids+=("$(tcopt submit standing --solver "$solver" $support --cost-convention original \
+            "${preset[@]}" --name "standing $solver${support:+ support}" | sed -n 's/^study \([0-9]*\).*/\1/p')")
     done
 done
+for id in "${ids[@]}"; do tcopt status "$id" --follow; done
 stamp "reaching sweep, original conventions"
 tcopt sweep reaching --targets original --solvers bo,cmaes --cost-convention original \
     --bo-preset original --name "original conventions" --follow
@@ -42,4 +45,4 @@ stamp "done"
 tcopt report 1 --beside 2 --out results/reaching
 tcopt export 1 --format csv --out results/reaching/export.csv
 tcopt export 2 --format csv --out results/reaching/export_paper.csv
-tcopt report --standing 1 2 3 4 --out results/standing
+tcopt report --standing "${ids[@]}" --out results/standing

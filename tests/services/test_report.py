@@ -102,7 +102,8 @@ def test_reaching_report_holds_the_stored_numbers(run, tmp_path, small_snapshots
                  "reaching_snapshots.png"):
         assert (out / name).stat().st_size > 1000, name
     text = (out / "README.md").read_text()
-    labels = [f"sweep {sweep_id}: original costs, BO original", f"sweep {other_id}: paper costs, BO skopt"]
+    labels = [f"sweep {sweep_id}: original costs, BO original",
+              f"sweep {other_id}: paper costs, BO skopt"]
     assert f"| case | solver | quantity | seed | {labels[0]} | {labels[1]} |" in text
     with session_scope(url) as session:
         tables = [study_table(session, i) for i in (sweep_id, other_id)]
