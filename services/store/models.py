@@ -33,6 +33,9 @@ STUDY_ACTIVE = ("queued", "running")
 STUDY_FINAL = ("done", "failed", "cancelled")
 # Rollout states: queued and running are pending; done, failed, cancelled are final.
 ROLLOUT_PENDING = ("queued", "running")
+ADMIN = "admin"
+"""Owner of work submitted with the admin token (TCOPT_API_TOKEN), and of rows from before
+owners were recorded."""
 EQ12_WEIGHTS = '{"tracking": 1.0, "goal": 1.0, "energy": 1.0}'
 """Server default of `cost_weights`, and `cost_convention`'s is "paper": rows from before
 conventions were scored by eq. 12. New rows get core's default convention."""
@@ -58,6 +61,10 @@ class Sweep(Base):
                                                  server_default="paper")
     cost_weights: Mapped[dict[str, Any]] = mapped_column(default=lambda: dict(DEFAULT_WEIGHTS),
                                                          server_default=EQ12_WEIGHTS)
+    # Who submitted it (a token's name, or ADMIN) and its scheduling priority (higher first;
+    # changeable while it runs).
+    owner: Mapped[str] = mapped_column(String(64), default=ADMIN, server_default=ADMIN)
+    priority: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
     studies: Mapped[list[Study]] = relationship(back_populates="sweep")
@@ -84,6 +91,10 @@ class Study(Base):
                                                  server_default="paper")
     cost_weights: Mapped[dict[str, Any]] = mapped_column(default=lambda: dict(DEFAULT_WEIGHTS),
                                                          server_default=EQ12_WEIGHTS)
+    # Who submitted it (a token's name, or ADMIN) and its scheduling priority (higher first;
+    # changeable while it runs).
+    owner: Mapped[str] = mapped_column(String(64), default=ADMIN, server_default=ADMIN)
+    priority: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     # Requested budget (None: the scenario's default, resolved when the study starts).
     budget: Mapped[int | None]
     # Box of theta and the original waypoint: requested, or the scenario's, fixed at start.
@@ -162,3 +173,16 @@ class Replay(Base):
     data: Mapped[bytes] = mapped_column(LargeBinary)
 
     rollout: Mapped[Rollout] = relationship(back_populates="replay")
+
+
+class Token(Base):
+    """A named API token: only its KDF hash is stored; revoked tokens stay listed."""
+
+    __tablename__ = "tokens"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(64), unique=True)
+    secret_hash: Mapped[str] = mapped_column(String(255))
+    read_only: Mapped[bool] = mapped_column(Boolean, default=False)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    revoked_at: Mapped[datetime | None]
