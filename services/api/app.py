@@ -15,8 +15,12 @@ from services.worker.dispatch import Dispatcher
 DESCRIPTION = """Task compatibility optimization as a service: submit studies and sweeps,
 workers run their rollouts, results land in the database.
 
-Every endpoint but `/health` needs `Authorization: Bearer <token>` (TCOPT_API_TOKEN; `tcopt up`
-writes one to the data folder). Caps: budget <= 200 evaluations, <= 200 targets per sweep,
+Every endpoint but `/health` needs `Authorization: Bearer <token>`: the admin's
+(TCOPT_API_TOKEN; `tcopt up` writes one to the data folder) or a named token (`tcopt token
+create NAME [--read-only]`). 401: no, unknown or revoked token; 403: a read-only token asking
+anything but GET, or cancelling or re-prioritising (PATCH) another owner's work (the admin may
+change any). Studies and sweeps record their owner and a priority (-100..100, higher first).
+Caps: budget <= 200 evaluations, <= 200 targets per sweep,
 BO batch <= 16, coordinates within +-5 m, pages of <= 500 items."""
 
 
@@ -32,7 +36,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.dispatcher = Dispatcher(make_celery(settings))
     for module in (health, studies, rollouts, sweeps):
         app.include_router(module.router)
-    app.add_middleware(BearerAuth, token=token)
+    app.add_middleware(BearerAuth, token=token, db_url=settings.db_url)
     app.add_exception_handler(RequestValidationError, validation_error)
 
     def openapi() -> dict:

@@ -1,36 +1,86 @@
-"""Bearer-token check for every endpoint but /health and the API's own documentation.
+"""Who a request speaks for, for every endpoint but /health and the API's own documentation.
 
-It is middleware rather than a dependency so that it runs before anything else: a request
-without the right token gets 401 and nothing is parsed, validated or written.
+`Authorization: Bearer <token>` names a principal: the admin (TCOPT_API_TOKEN, compared in
+constant time) or a named token of the database (`services.store.tokens`: looked up by its
+name, its secret checked by scrypt once, then by a cache that still reads the row on every
+request, so revoking is immediate). A missing, malformed, unknown, revoked or wrong token is
+401 with `WWW-Authenticate: Bearer`; a read-only token asking anything but GET (or HEAD) is
+403. Both are decided in middleware, before anything is parsed, validated or written. The
+routes read the principal (`PrincipalDep`) for what only they can decide: ownership.
 """
 
 from __future__ import annotations
 
 import secrets
+from typing import Annotated
 
+from fastapi import Depends, HTTPException, Request, status
+from starlette.concurrency import run_in_threadpool
 from starlette.responses import JSONResponse
 from starlette.types import ASGIApp, Receive, Scope, Send
 
+from services.store.db import new_session
+from services.store.tokens import ADMIN_PRINCIPAL, Principal, VerifiedCache, verify_token
+
 PUBLIC_PATHS = frozenset({"/health", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json"})
+READ_METHODS = frozenset({"GET", "HEAD"})
+
+
+def _reply(detail: str, code: int, headers: dict | None = None) -> JSONResponse:
+    return JSONResponse({"detail": detail}, status_code=code, headers=headers)
 
 
 class BearerAuth:
-    def __init__(self, app: ASGIApp, token: str):
+    def __init__(self, app: ASGIApp, token: str, db_url: str):
         self.app = app
-        self.expected = f"Bearer {token}".encode()
+        self.admin = token.encode()
+        self.db_url = db_url
+        self.cache = VerifiedCache()
+
+    def _named(self, token: str) -> Principal | None:
+        with new_session(self.db_url) as session:
+            return verify_token(session, token, self.cache)
+
+    async def principal(self, header: bytes) -> Principal | None:
+        scheme, _, token = header.partition(b" ")
+        if scheme != b"Bearer" or not token:
+            return None
+        if secrets.compare_digest(token, self.admin):
+            return ADMIN_PRINCIPAL
+        try:
+            text = token.decode("ascii")
+        except UnicodeDecodeError:
+            return None
+        return await run_in_threadpool(self._named, text)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] == "http" and scope["path"] not in PUBLIC_PATHS:
-            given = dict(scope["headers"]).get(b"authorization", b"")
-            if not secrets.compare_digest(given, self.expected):
-                response = JSONResponse(
-                    {"detail": "missing or wrong bearer token"},
-                    status_code=401,
-                    headers={"WWW-Authenticate": "Bearer"},
-                )
+            header = dict(scope["headers"]).get(b"authorization", b"")
+            principal = await self.principal(header)
+            if principal is None:
+                response = _reply("missing, unknown or revoked bearer token", 401,
+                                  {"WWW-Authenticate": "Bearer"})  # fmt: skip
                 await response(scope, receive, send)
                 return
+            if principal.read_only and scope["method"] not in READ_METHODS:
+                await _reply(f"token {principal.name!r} is read-only", 403)(scope, receive, send)
+                return
+            scope.setdefault("state", {})["principal"] = principal
         await self.app(scope, receive, send)
+
+
+def principal(request: Request) -> Principal:
+    return request.state.principal
+
+
+PrincipalDep = Annotated[Principal, Depends(principal)]
+
+
+def require_owner(who: Principal, owner: str, what: str) -> None:
+    """403 unless `who` may cancel or re-prioritise work that `owner` submitted."""
+    if not who.may_change(owner):
+        raise HTTPException(status.HTTP_403_FORBIDDEN,
+                            f"{what} belongs to {owner!r}, not to {who.name!r}")  # fmt: skip
 
 
 def document_security(schema: dict) -> dict:

@@ -28,6 +28,7 @@ MAX_COORD = 5.0
 MAX_PAGE = 500
 MAX_OPTIONS = 20
 MAX_ID = 2**31 - 1  # database integer keys
+MIN_PRIORITY, MAX_PRIORITY = -100, 100
 
 
 def _no_nul(value: str) -> str:
@@ -48,6 +49,9 @@ Text = Annotated[str, AfterValidator(_no_nul)]
 Name = Annotated[Text, Field(min_length=1, max_length=200)]
 Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
 Budget = Annotated[int, Field(ge=1, le=MAX_BUDGET)]
+PRIORITY_DOC = ("Scheduling priority, higher first (default 0); the owner or the admin may "
+                "change it while the work runs (PATCH).")
+Priority = Annotated[int, Field(ge=MIN_PRIORITY, le=MAX_PRIORITY, description=PRIORITY_DOC)]
 OptionValue = (
     bool
     | Annotated[int, Field(ge=-(2**53), le=2**53)]
@@ -151,6 +155,7 @@ class StudyCommon(Strict):
                                                 description=COST_CONVENTION_DOC)
     cost_weights: CostWeights | None = Field(default=None, description=COST_WEIGHTS_DOC)
     bo_preset: BoPreset | None = Field(default=None, description=BO_PRESET_DOC)
+    priority: Priority = 0
 
     @field_validator("batch_size")
     @classmethod
@@ -209,6 +214,7 @@ class SweepCreate(Strict):
                                                 description=COST_CONVENTION_DOC)
     cost_weights: CostWeights | None = Field(default=None, description=COST_WEIGHTS_DOC)
     bo_preset: BoPreset | None = Field(default=None, description=BO_PRESET_DOC)
+    priority: Priority = 0
 
     @field_validator("bo_preset")
     @classmethod
@@ -222,6 +228,12 @@ class SweepCreate(Strict):
         if len(set(value)) != len(value):
             raise ValueError("solvers repeat")
         return value
+
+
+class PriorityPatch(Strict):
+    """PATCH /studies/{id} and /sweeps/{id}: the new priority."""
+
+    priority: Priority
 
 
 class Page(BaseModel):
@@ -275,6 +287,8 @@ class StudyOut(BaseModel):
     theta0: list[float] | None
     cost_convention: str
     cost_weights: dict[str, float]
+    owner: str = Field(description='Who submitted it: a token\'s name, or "admin".')
+    priority: int
     created_at: datetime
     updated_at: datetime
     finished_at: datetime | None
@@ -334,6 +348,8 @@ class SweepOut(BaseModel):
     targets: dict[str, Any]
     cost_convention: str
     cost_weights: dict[str, float]
+    owner: str = Field(description='Who submitted it: a token\'s name, or "admin".')
+    priority: int
     created_at: datetime
     state: str
     progress: dict[str, int]

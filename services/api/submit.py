@@ -14,7 +14,7 @@ from services.api.schemas import (
     StandingStudy,
     SweepCreate,
 )
-from services.store.models import Study, Sweep
+from services.store.models import ADMIN, Study, Sweep
 from services.store.sweeps import create_sweep
 
 DEFAULT_CONTROLLER = "weighted_qp"
@@ -54,6 +54,7 @@ def study_fields(request: ReachingStudy | StandingStudy) -> dict[str, Any]:
         "budget": request.budget,
         "lower": request.bounds.lower if request.bounds else None,
         "upper": request.bounds.upper if request.bounds else None,
+        "priority": request.priority,
         **scoring(request.cost_convention, request.cost_weights),
     }
 
@@ -77,7 +78,10 @@ def resolve_targets(targets: Any) -> tuple[list[list[float]], dict[str, Any]]:
     return [list(t) for t in targets], {"kind": "list", "n": len(targets)}
 
 
-def create_sweep_with_studies(session: Session, request: SweepCreate) -> tuple[Sweep, list[Study]]:
+def create_sweep_with_studies(session: Session, request: SweepCreate, owner: str = ADMIN
+                              ) -> tuple[Sweep, list[Study]]:  # fmt: skip
+    """The sweep and its studies, all owned by `owner`; the studies start at the sweep's
+    priority."""
     points, spec = resolve_targets(request.targets)
     sweep = create_sweep(
         session,
@@ -85,6 +89,8 @@ def create_sweep_with_studies(session: Session, request: SweepCreate) -> tuple[S
         scenario=request.scenario,
         solvers=request.solvers,
         targets=spec,
+        owner=owner,
+        priority=request.priority,
         **scoring(request.cost_convention, request.cost_weights),
     )
     shared = request.model_dump(exclude={"targets", "solvers", "name", "scenario", "batch_size",
@@ -95,7 +101,7 @@ def create_sweep_with_studies(session: Session, request: SweepCreate) -> tuple[S
             bo = {"batch_size": request.batch_size, "bo_preset": request.bo_preset}
             one = ReachingStudy(scenario="reaching", solver=solver, target=target,
                                 **(bo if solver == "bo" else {}), **shared)
-            fields = study_fields(one) | {"name": f"{sweep.name} #{i} {solver}"}
+            fields = study_fields(one) | {"name": f"{sweep.name} #{i} {solver}", "owner": owner}
             studies.append(Study(sweep_id=sweep.id, state="queued", **fields))
     session.add_all(studies)
     session.flush()

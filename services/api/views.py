@@ -55,6 +55,8 @@ def study_out(study: Study, progress: Progress, best: Rollout | None) -> StudyOu
         theta0=study.theta0,
         cost_convention=study.cost_convention,
         cost_weights=study.cost_weights,
+        owner=study.owner,
+        priority=study.priority,
         created_at=study.created_at,
         updated_at=study.updated_at,
         finished_at=study.finished_at,

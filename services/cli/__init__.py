@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     "services.cli.up",
     "services.cli.demo",
     "services.cli.report",
+    "services.cli.tokens",
 )
 
 

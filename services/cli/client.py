@@ -1,4 +1,4 @@
-"""`tcopt submit`, `tcopt sweep`, `tcopt status`, `tcopt export`: the REST API from a shell."""
+"""`tcopt submit`, `sweep`, `status`, `export`, `priority`: the REST API from a shell."""
 
 from __future__ import annotations
 
@@ -31,7 +31,8 @@ def _vector(text: list[str]) -> list[float]:
 
 def _solver_fields(args) -> dict:
     body = {"seed": args.seed}
-    for key in ("budget", "batch_size", "name", "cost_convention", "cost_weights", "bo_preset"):
+    for key in ("budget", "batch_size", "name", "cost_convention", "cost_weights", "bo_preset",
+                "priority"):
         if getattr(args, key) is not None:
             body[key] = getattr(args, key)
     return body
@@ -121,6 +122,13 @@ def cmd_status(args) -> int:
     return _show(Api(args.api), "sweeps" if args.sweep else "studies", args.id, args.follow)
 
 
+def cmd_priority(args) -> int:
+    kind, path = ("sweep", "sweeps") if args.sweep else ("study", "studies")
+    item = Api(args.api).patch(f"/{path}/{args.id}", {"priority": args.priority})
+    print(f"{kind} {item['id']} (owner {item['owner']}): priority {item['priority']}")
+    return 0
+
+
 def cmd_export(args) -> int:
     response = Api(args.api).request(
         "GET", f"/sweeps/{args.sweep_id}/export", params={"format": args.format}
@@ -144,6 +152,8 @@ def _study_options(parser: argparse.ArgumentParser) -> None:
                         help="the terms used and their weights, e.g. tracking=1,goal=1")
     parser.add_argument("--bo-preset", choices=["skopt", "original"],
                         help="BO configuration (default: skopt)")
+    parser.add_argument("--priority", type=int,
+                        help="scheduling priority, -100..100, higher first (default 0)")
     parser.add_argument("--follow", action="store_true", help="show progress until done")
     _common(parser)
 
@@ -171,6 +181,13 @@ def register(subparsers) -> None:
     p.add_argument("--follow", action="store_true", help="show progress until done")
     _common(p)
     p.set_defaults(func=cmd_status)
+
+    p = subparsers.add_parser("priority", help="change the priority of a study or a sweep")
+    p.add_argument("id", type=int)
+    p.add_argument("priority", type=int, metavar="N", help="-100..100, higher first")
+    p.add_argument("--sweep", action="store_true", help="ID is a sweep (and all its studies)")
+    _common(p)
+    p.set_defaults(func=cmd_priority)
 
     p = subparsers.add_parser("export", help="one row per study of a sweep (csv or json)")
     p.add_argument("sweep_id", type=int)

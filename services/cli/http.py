@@ -1,4 +1,5 @@
-"""The REST client behind `tcopt submit/sweep/status/export`: errors become CLIError lines."""
+"""The REST client behind `tcopt submit/sweep/status/export/priority`: errors become
+CLIError lines."""
 
 from __future__ import annotations
 
@@ -62,3 +63,6 @@ class Api:
 
     def post(self, path: str, body: dict | None = None) -> Any:
         return self.request("POST", path, json=body).json()
+
+    def patch(self, path: str, body: dict) -> Any:
+        return self.request("PATCH", path, json=body).json()

@@ -26,6 +26,7 @@ def study_lines(study: dict[str, Any]) -> list[str]:
         f"{progress['failed']} failed)",
     ]
     lines.append(f"  solver {study['solver']}{_preset(study)}, {scoring_text(study)}")
+    lines.append(f"  {_ownership(study)}")
     if study["reason"]:
         lines.append(f"  reason: {study['reason']}")
     best = study["best"]
@@ -47,6 +48,10 @@ def _preset(study: dict[str, Any]) -> str:
     return f" (preset {preset})" if preset else ""
 
 
+def _ownership(item: dict[str, Any]) -> str:
+    return f"owner {item['owner']}, priority {item['priority']}"
+
+
 def scoring_text(item: dict[str, Any]) -> str:
     return CostConvention(item["cost_convention"], item["cost_weights"]).describe()
 
@@ -65,6 +70,7 @@ def sweep_lines(sweep: dict[str, Any]) -> list[str]:
         f"({progress['evaluations']} evaluations; {progress['failed']} failed, "
         f"{progress['cancelled']} cancelled)",
         f"  {scoring_text(sweep)}",
+        f"  {_ownership(sweep)}",
         "  best relative costs per solver and case (mean+-std over targets), evaluations:",
         f"  {'solver':7}{'case':20}{'n':>4}"
         + "".join(f"{c:>13}" for c in (*COMPONENTS, "evaluations")),

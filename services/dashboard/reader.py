@@ -138,7 +138,8 @@ class Reader:
                 upper=_tuple(s.upper), theta0=_tuple(s.theta0), budget=s.budget,
                 best_index=s.best_index, case=s.case, sweep_id=s.sweep_id, rollouts=rollouts,
                 cost_convention=s.cost_convention, cost_weights=dict(s.cost_weights),
-                bo_preset=bo_preset(s.solver, s.solver_options),
+                bo_preset=bo_preset(s.solver, s.solver_options), owner=s.owner,
+                priority=s.priority,
             )  # fmt: skip
 
     def sweep(self, sweep_id: int) -> SweepView | None:
@@ -150,7 +151,7 @@ class Reader:
             solvers = tuple(sweep.solvers)
             return SweepView(sweep.id, sweep.name, sweep.scenario, solvers, tuple(rows),
                              summarize(rows, list(solvers)), sweep.cost_convention,
-                             dict(sweep.cost_weights))  # fmt: skip
+                             dict(sweep.cost_weights), sweep.owner, sweep.priority)  # fmt: skip
 
     def replay(self, rollout_id: int) -> dict[str, Any] | None:
         """The decoded replay of a rollout; None while it has none (pending or failed early)."""

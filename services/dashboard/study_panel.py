@@ -37,7 +37,8 @@ def study_summary(study: StudyView) -> str:
     preset = f" ({study.bo_preset})" if study.bo_preset else ""
     lines = [f"**{study.scenario}** · solver **{study.solver}**{preset} · **{study.state}** · "
              f"{finished}/{budget} evaluations",
-             CostConvention(study.cost_convention, study.cost_weights).describe()]  # fmt: skip
+             CostConvention(study.cost_convention, study.cost_weights).describe(),
+             f"owner **{study.owner}** · priority {study.priority}"]  # fmt: skip
     if study.target is not None:
         lines.append("target (" + ", ".join(f"{v:.3f}" for v in study.target) + ") m")
     if study.case:

@@ -37,7 +37,8 @@ def sweep_summary(sweep: SweepView) -> str:
             f"**{sweep.summary['state']}**  \n{p['finished']}/{p['studies']} studies finished "
             f"({p['failed']} failed, {p['running']} running, {p['queued']} queued) · "
             f"{p['evaluations']} evaluations  \n"
-            f"{CostConvention(sweep.cost_convention, sweep.cost_weights).describe()}")  # fmt: skip
+            f"{CostConvention(sweep.cost_convention, sweep.cost_weights).describe()}  \n"
+            f"owner **{sweep.owner}** · priority {sweep.priority}")  # fmt: skip
 
 
 class SweepPanel:

@@ -77,6 +77,8 @@ class StudyView:
     cost_convention: str = "original"
     cost_weights: dict[str, float] = field(default_factory=dict)
     bo_preset: str | None = None
+    owner: str = "admin"
+    priority: int = 0
 
     @property
     def target(self) -> tuple[float, float, float] | None:
@@ -103,4 +105,6 @@ class SweepView:
     summary: dict[str, Any]
     cost_convention: str = "original"
     cost_weights: dict[str, float] = field(default_factory=dict)
+    owner: str = "admin"
+    priority: int = 0
 

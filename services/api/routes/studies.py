@@ -1,4 +1,8 @@
-"""Studies: submit, list, inspect, cancel, and their rollouts."""
+"""Studies: submit, list, inspect, cancel, re-prioritise, and their rollouts.
+
+A study belongs to the token that submitted it; its owner and the admin may cancel it or
+change its priority (403 for anyone else; a read-only token is stopped before, at the auth).
+"""
 
 from __future__ import annotations
 
@@ -7,10 +11,12 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, HTTPException, Query, status
 from sqlalchemy import func, select
 
+from services.api.auth import PrincipalDep, require_owner
 from services.api.deps import DispatcherDep, ReadSession, WriteSession
 from services.api.routes.params import Id, Limit, Offset
 from services.api.schemas import (
     MAX_ID,
+    PriorityPatch,
     RolloutOut,
     RolloutPage,
     StudyCreate,
@@ -19,7 +25,7 @@ from services.api.schemas import (
 )
 from services.api.submit import study_fields
 from services.api.views import studies_out
-from services.store.models import Rollout, Study
+from services.store.models import STUDY_ACTIVE, Rollout, Study
 from services.store.studies import cancel_study, create_study, list_studies, lock_study
 
 router = APIRouter(prefix="/studies", tags=["studies"])
@@ -35,9 +41,11 @@ def _get(session, study_id: int) -> Study:
 
 
 @router.post("", response_model=StudyOut, status_code=status.HTTP_201_CREATED)
-def submit_study(request: StudyCreate, session: WriteSession, dispatch: DispatcherDep) -> StudyOut:
-    """Create a study; a worker starts it (first rollout: the original waypoint)."""
-    study = create_study(session, **study_fields(request))
+def submit_study(request: StudyCreate, session: WriteSession, dispatch: DispatcherDep,
+                 who: PrincipalDep) -> StudyOut:  # fmt: skip
+    """Create a study owned by the caller; a worker starts it (first rollout: the original
+    waypoint)."""
+    study = create_study(session, **study_fields(request), owner=who.name)
     session.commit()
     dispatch.studies([study.id])
     return studies_out(session, [study])[0]
@@ -80,12 +88,35 @@ def get_rollouts(
 
 
 @router.post("/{study_id}/cancel", response_model=StudyOut)
-def cancel(study_id: Id, session: WriteSession) -> StudyOut:
-    """Stop the study: no new rollouts; 409 if it already finished."""
+def cancel(study_id: Id, session: WriteSession, who: PrincipalDep) -> StudyOut:
+    """Stop the study: no new rollouts; 403 if it is not the caller's, 409 if it already
+    finished."""
+    study = _locked(session, study_id, who)
+    if not cancel_study(session, study):
+        raise HTTPException(status.HTTP_409_CONFLICT, f"study {study_id} is {study.state}")
+    session.commit()
+    return studies_out(session, [study])[0]
+
+
+def _locked(session, study_id: int, who) -> Study:
+    """The study under the write lock, if it exists (404) and the caller may change it (403)."""
     study = lock_study(session, study_id)
     if study is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no study {study_id}")
-    if not cancel_study(session, study):
+    require_owner(who, study.owner, f"study {study_id}")
+    return study
+
+
+@router.patch("/{study_id}", response_model=StudyOut)
+def patch_study(study_id: Id, change: PriorityPatch, session: WriteSession,
+                who: PrincipalDep) -> StudyOut:  # fmt: skip
+    """Change the study's priority (-100..100, higher first), also while it runs. The
+    scheduler reads it at the study's next rollouts; a study of a sweep changes alone (PATCH
+    the sweep to move all of its studies). 403 if it is not the caller's, 409 once it
+    finished."""
+    study = _locked(session, study_id, who)
+    if study.state not in STUDY_ACTIVE:
         raise HTTPException(status.HTTP_409_CONFLICT, f"study {study_id} is {study.state}")
+    study.priority = change.priority
     session.commit()
     return studies_out(session, [study])[0]

@@ -1,4 +1,8 @@
-"""Sweeps: one reaching study per target and solver, summarised as in the seed's Fig. 4."""
+"""Sweeps: one reaching study per target and solver, summarised as in the seed's Fig. 4.
+
+A sweep and its studies belong to the token that submitted it; its owner and the admin may
+cancel it or change its priority (403 for anyone else).
+"""
 
 from __future__ import annotations
 
@@ -8,13 +12,14 @@ import json
 from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Response, status
-from sqlalchemy import select
+from sqlalchemy import func, select, update
 
+from services.api.auth import PrincipalDep, require_owner
 from services.api.deps import DispatcherDep, ReadSession, WriteSession
 from services.api.routes.params import Id
-from services.api.schemas import SweepCreate, SweepOut
+from services.api.schemas import PriorityPatch, SweepCreate, SweepOut
 from services.api.submit import create_sweep_with_studies
-from services.store.models import Study, Sweep
+from services.store.models import STUDY_ACTIVE, Study, Sweep
 from services.store.studies import cancel_study, lock_study
 from services.store.sweeps import study_table, summarize
 
@@ -38,6 +43,8 @@ def _out(sweep: Sweep, rows: list[dict]) -> SweepOut:
         targets=sweep.targets,
         cost_convention=sweep.cost_convention,
         cost_weights=sweep.cost_weights,
+        owner=sweep.owner,
+        priority=sweep.priority,
         created_at=sweep.created_at,
         state=summary["state"],
         progress=summary["progress"],
@@ -47,8 +54,10 @@ def _out(sweep: Sweep, rows: list[dict]) -> SweepOut:
 
 
 @router.post("", response_model=SweepOut, status_code=status.HTTP_201_CREATED)
-def submit_sweep(request: SweepCreate, session: WriteSession, dispatch: DispatcherDep) -> SweepOut:
-    sweep, studies = create_sweep_with_studies(session, request)
+def submit_sweep(request: SweepCreate, session: WriteSession, dispatch: DispatcherDep,
+                 who: PrincipalDep) -> SweepOut:  # fmt: skip
+    """Create the sweep and its studies, owned by the caller, at the request's priority."""
+    sweep, studies = create_sweep_with_studies(session, request, owner=who.name)
     session.commit()
     dispatch.studies([s.id for s in studies])
     return _out(sweep, study_table(session, sweep.id))
@@ -84,11 +93,36 @@ def export_sweep(
 
 
 @router.post("/{sweep_id}/cancel", response_model=SweepOut)
-def cancel_sweep(sweep_id: Id, session: WriteSession) -> SweepOut:
-    """Cancel every study of the sweep that has not finished."""
+def cancel_sweep(sweep_id: Id, session: WriteSession, who: PrincipalDep) -> SweepOut:
+    """Cancel every study of the sweep that has not finished; 403 if it is not the caller's."""
     sweep = _get(session, sweep_id)
+    require_owner(who, sweep.owner, f"sweep {sweep_id}")
     ids = session.scalars(select(Study.id).where(Study.sweep_id == sweep_id)).all()
     for study_id in ids:
         cancel_study(session, lock_study(session, study_id))
+    session.commit()
+    return _out(sweep, study_table(session, sweep_id))
+
+
+@router.patch("/{sweep_id}", response_model=SweepOut)
+def patch_sweep(sweep_id: Id, change: PriorityPatch, session: WriteSession,
+                who: PrincipalDep) -> SweepOut:  # fmt: skip
+    """Change the sweep's priority (-100..100, higher first), also while it runs.
+
+    It sets the sweep's priority and every one of its studies' (which the scheduler reads
+    for their next rollouts), so both say the same; a study PATCHed afterwards moves alone.
+    403 if the sweep is not the caller's, 409 once all its studies finished.
+    """
+    sweep = session.scalar(select(Sweep).where(Sweep.id == sweep_id).with_for_update())
+    if sweep is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no sweep {sweep_id}")
+    require_owner(who, sweep.owner, f"sweep {sweep_id}")
+    active = session.scalar(select(func.count(Study.id)).where(
+        Study.sweep_id == sweep_id, Study.state.in_(STUDY_ACTIVE)))  # fmt: skip
+    if not active:
+        raise HTTPException(status.HTTP_409_CONFLICT, f"sweep {sweep_id} has finished")
+    sweep.priority = change.priority
+    session.execute(update(Study).where(Study.sweep_id == sweep_id)
+                    .values(priority=change.priority))  # fmt: skip
     session.commit()
     return _out(sweep, study_table(session, sweep_id))
