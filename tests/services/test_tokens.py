@@ -387,3 +387,21 @@ def test_status_and_priority_commands_show_owners(api, tokens, capsys, monkeypat
     assert "owner bob, priority 3" in capsys.readouterr().out
     assert main(["priority", str(study["id"]), "101"]) == 2
     assert "priority" in capsys.readouterr().err
+
+
+def test_the_dashboard_panels_show_owner_and_priority(api, tokens):
+    from services.dashboard.reader import Reader
+    from services.dashboard.study_panel import study_summary
+    from services.dashboard.sweep_panel import sweep_summary
+
+    study = submit_study(api, tokens["alice"], priority=4)
+    sweep = submit_sweep(api, tokens["bob"])
+    api.patch(f"/sweeps/{sweep['id']}", json={"priority": -5}, headers=bearer(tokens["bob"]))
+    reader = Reader(api.app_settings.db_url)
+    try:
+        assert "owner **alice** · priority 4" in study_summary(reader.study(study["id"]))
+        assert "owner **bob** · priority -5" in sweep_summary(reader.sweep(sweep["id"]))
+        member = reader.study(sweep["study_ids"][0])
+        assert (member.owner, member.priority) == ("bob", -5)
+    finally:
+        reader.close()
