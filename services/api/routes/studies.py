@@ -27,6 +27,7 @@ from services.api.submit import study_fields
 from services.api.views import studies_out
 from services.store.models import STUDY_ACTIVE, Rollout, Study
 from services.store.studies import cancel_study, create_study, list_studies, lock_study
+from services.store.tokens import Principal
 
 router = APIRouter(prefix="/studies", tags=["studies"])
 
@@ -98,7 +99,7 @@ def cancel(study_id: Id, session: WriteSession, who: PrincipalDep) -> StudyOut:
     return studies_out(session, [study])[0]
 
 
-def _locked(session, study_id: int, who) -> Study:
+def _locked(session, study_id: int, who: Principal) -> Study:
     """The study under the write lock, if it exists (404) and the caller may change it (403)."""
     study = lock_study(session, study_id)
     if study is None:

@@ -97,7 +97,8 @@ def cancel_sweep(sweep_id: Id, session: WriteSession, who: PrincipalDep) -> Swee
     """Cancel every study of the sweep that has not finished; 403 if it is not the caller's."""
     sweep = _get(session, sweep_id)
     require_owner(who, sweep.owner, f"sweep {sweep_id}")
-    ids = session.scalars(select(Study.id).where(Study.sweep_id == sweep_id)).all()
+    ids = session.scalars(select(Study.id).where(Study.sweep_id == sweep_id)
+                          .order_by(Study.id)).all()  # fmt: skip
     for study_id in ids:
         cancel_study(session, lock_study(session, study_id))
     session.commit()
@@ -122,6 +123,9 @@ def patch_sweep(sweep_id: Id, change: PriorityPatch, session: WriteSession,
     if not active:
         raise HTTPException(status.HTTP_409_CONFLICT, f"sweep {sweep_id} has finished")
     sweep.priority = change.priority
+    # Lock the studies in id order, as the cancel does, so that the two never deadlock.
+    session.scalars(select(Study.id).where(Study.sweep_id == sweep_id).order_by(Study.id)
+                    .with_for_update()).all()  # fmt: skip
     session.execute(update(Study).where(Study.sweep_id == sweep_id)
                     .values(priority=change.priority))  # fmt: skip
     session.commit()
