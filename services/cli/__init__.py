@@ -25,6 +25,17 @@ class CLIError(Exception):
     """A user error: printed as one line on stderr, exit status 2, never a traceback."""
 
 
+def deployment_db(args) -> str:
+    """The deployment's database (`--db`, else DATABASE_URL, else the data folder's SQLite),
+    brought to the newest schema first: it may be an older tcopt's."""
+    from services.settings import get_settings
+    from services.store.migrate import upgrade
+
+    url = args.db or get_settings().db_url
+    upgrade(url)
+    return url
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tcopt", description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest="command", required=True)

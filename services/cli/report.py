@@ -8,15 +8,9 @@ import shlex
 import sys
 from pathlib import Path
 
-from services.cli import CLIError
+from services.cli import CLIError, deployment_db
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")  # before anything imports mujoco
-
-
-def _url(args) -> str:
-    from services.settings import get_settings
-
-    return args.db or get_settings().db_url
 
 
 def _command_line() -> str:
@@ -28,13 +22,13 @@ def cmd_report(args) -> int:
 
     if (args.sweep_id is None) == (args.standing is None):
         raise CLIError("give either SWEEP_ID or --standing STUDY_ID ...")
-    out = Path(args.out)
+    out, url = Path(args.out), deployment_db(args)
     try:
         if args.standing is not None:
-            path = write_standing_report(_url(args), args.standing, out, _command_line(),
+            path = write_standing_report(url, args.standing, out, _command_line(),
                                          snapshots=not args.no_snapshots)  # fmt: skip
         else:
-            path = write_reaching_report(_url(args), args.sweep_id, out, _command_line(),
+            path = write_reaching_report(url, args.sweep_id, out, _command_line(),
                                          snapshots=not args.no_snapshots,
                                          beside=tuple(args.beside))  # fmt: skip
     except LookupError as exc:
@@ -52,7 +46,7 @@ def cmd_render(args) -> int:
     if not 0 < args.fps <= 25:
         raise CLIError("--fps must be in (0, 25] (replays hold 25 samples per second)")
     try:
-        frames = render_rollout(_url(args), args.rollout_id, out, args.fps, args.size)
+        frames = render_rollout(deployment_db(args), args.rollout_id, out, args.fps, args.size)
     except LookupError as exc:
         raise CLIError(str(exc)) from None
     print(f"wrote {out} ({frames} frames at {args.fps:g} fps)")

@@ -8,16 +8,7 @@ every start-up path does. TCOPT_API_TOKEN stays the admin's token and is not lis
 
 from __future__ import annotations
 
-from services.cli import CLIError
-
-
-def _url(args) -> str:
-    from services.settings import get_settings
-    from services.store.migrate import upgrade
-
-    url = args.db or get_settings().db_url
-    upgrade(url)
-    return url
+from services.cli import CLIError, deployment_db
 
 
 def cmd_create(args) -> int:
@@ -25,7 +16,7 @@ def cmd_create(args) -> int:
     from services.store.tokens import TokenError, create_token
 
     try:
-        with session_scope(_url(args), write=True) as session:
+        with session_scope(deployment_db(args), write=True) as session:
             token = create_token(session, args.name, read_only=args.read_only)
     except TokenError as exc:
         raise CLIError(str(exc)) from None
@@ -44,7 +35,7 @@ def cmd_list(args) -> int:
     from services.store.db import session_scope
     from services.store.tokens import list_tokens
 
-    with session_scope(_url(args)) as session:
+    with session_scope(deployment_db(args)) as session:
         tokens = list_tokens(session)
     if not tokens:
         print("no named tokens (the admin's is TCOPT_API_TOKEN)")
@@ -61,7 +52,7 @@ def cmd_revoke(args) -> int:
     from services.store.tokens import TokenError, revoke_token
 
     try:
-        with session_scope(_url(args), write=True) as session:
+        with session_scope(deployment_db(args), write=True) as session:
             info = revoke_token(session, args.name)
     except TokenError as exc:
         raise CLIError(str(exc)) from None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
@@ -51,4 +52,24 @@ def test_parallel_start_ups_migrate_once(pg_url, tmp_path):
     with get_engine(url).connect() as connection:
         context = MigrationContext.configure(connection)
         assert context.get_current_revision() is not None
+        assert compare_metadata(context, Base.metadata) == []
+
+
+def test_reading_commands_upgrade_an_older_database(sqlite_url, tmp_path):
+    """`tcopt report` on a database left by an older tcopt (here at revision 0002, before
+    owners) brings it to the newest schema instead of failing on a missing column."""
+    from alembic import command
+
+    from services.cli import deployment_db
+    from services.store.migrate import alembic_config
+
+    config = alembic_config()
+    with get_engine(sqlite_url).begin() as connection:
+        config.attributes["connection"] = connection
+        command.upgrade(config, "0002")
+    columns = inspect(get_engine(sqlite_url)).get_columns("studies")
+    assert "owner" not in {column["name"] for column in columns}
+    assert deployment_db(argparse.Namespace(db=sqlite_url)) == sqlite_url
+    with get_engine(sqlite_url).connect() as connection:
+        context = MigrationContext.configure(connection, opts={"compare_type": True})
         assert compare_metadata(context, Base.metadata) == []
