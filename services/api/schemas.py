@@ -41,10 +41,15 @@ Solver = Literal["bo", "cmaes"]
 Controller = Literal["weighted_qp", "momentum"]
 CostConventionName = Literal["original", "paper"]
 BoPreset = Literal["skopt", "original"]
+StudyState = Literal["queued", "running", "done", "failed", "cancelled"]
+RolloutState = Literal["queued", "running", "done", "failed", "cancelled"]
+SweepState = Literal["running", "done", "cancelled"]
 Weight = Annotated[float, Field(ge=0.0, le=1e6, allow_inf_nan=False)]
 Coordinate = Annotated[float, Field(ge=-MAX_COORD, le=MAX_COORD, allow_inf_nan=False)]
 Vector3 = Annotated[list[Coordinate], Field(min_length=3, max_length=3)]
-Text = Annotated[str, AfterValidator(_no_nul)]
+NO_NUL = "^[^\\x00]*$"
+"""The NUL rule as a JSON Schema pattern (the check itself stays _no_nul, for its message)."""
+Text = Annotated[str, AfterValidator(_no_nul), Field(json_schema_extra={"pattern": NO_NUL})]
 Name = Annotated[Text, Field(min_length=1, max_length=200)]
 Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
 Budget = Annotated[int, Field(ge=1, le=MAX_BUDGET)]
@@ -70,7 +75,12 @@ Options = Annotated[
     Field(
         max_length=MAX_OPTIONS,
         description="Extra keyword arguments of the scenario (reaching: control_rate, v_max, "
-        "a_max); checked by the scenario when the study starts, which fails with the reason.",
+        "a_max); checked by the scenario when the study starts, which fails with the reason. "
+        f"The request's own fields ({', '.join(sorted(RESERVED_OPTIONS))}) are not options.",
+        json_schema_extra={"propertyNames": {
+            "minLength": 1, "maxLength": 64, "pattern": NO_NUL,
+            "not": {"enum": sorted(RESERVED_OPTIONS)},
+        }},
     ),
     AfterValidator(_unreserved),
 ]
@@ -81,7 +91,8 @@ class Strict(BaseModel):
 
 
 class Bounds(Strict):
-    """Box of theta (metres, left-sole frame); defaults to the scenario's own box."""
+    """Box of theta (metres, left-sole frame); defaults to the scenario's own box.
+    Cross-field rule: lower < upper on every axis."""
 
     lower: Vector3
     upper: Vector3
@@ -95,7 +106,10 @@ class Bounds(Strict):
 
 
 class CostWeights(Strict):
-    """The cost terms j_c uses and their weights; a term left out is not used."""
+    """The cost terms j_c uses and their weights; a term left out (or null) is not used.
+    Cross-field rule: at least one term, and at least one weight > 0."""
+
+    model_config = ConfigDict(json_schema_extra={"minProperties": 1})
 
     tracking: Weight | None = None
     goal: Weight | None = None
@@ -122,7 +136,10 @@ COST_CONVENTION_DOC = (
 COST_WEIGHTS_DOC = ("The terms used and their weights (default: tracking, goal and energy, "
                     "each 1); at least one term, at least one weight > 0.")
 BO_PRESET_DOC = ('BO only: "skopt" (default: scikit-optimize, 4 initial points) or "original" '
-                 "(the authors' configuration; one point per batch).")
+                 "(the authors' configuration; one point per batch). Cross-field rule: only "
+                 'with solver "bo", and "original" only with batch_size 1 or unset.')
+BATCH_SIZE_DOC = ("BO only: candidates asked per batch (default 1). Cross-field rule: above 1 "
+                  'only with solver "bo" (cmaes asks a whole generation).')
 
 
 def _check_preset(preset: str | None, solvers: list[str], batch_size: int | None) -> None:
@@ -144,7 +161,7 @@ class StudyCommon(Strict):
     bounds: Bounds | None = None
     controller: Controller = "weighted_qp"
     batch_size: Annotated[int, Field(ge=1, le=MAX_BATCH)] | None = Field(
-        default=None, description="BO only: candidates asked per batch (default 1)."
+        default=None, description=BATCH_SIZE_DOC
     )
     options: Options = Field(default_factory=dict)
     cost_convention: CostConventionName = Field(default=DEFAULT_CONVENTION,
@@ -198,12 +215,18 @@ class SweepCreate(Strict):
         | RandomTargets
         | Annotated[list[Vector3], Field(min_length=1, max_length=MAX_SWEEP_TARGETS)]
     ) = Field(description='"original" (the seed\'s 100), {"random": N, "seed": S}, or a list.')
-    solvers: Annotated[list[Solver], Field(min_length=1, max_length=2)] = ["bo", "cmaes"]
+    solvers: Annotated[
+        list[Solver],
+        Field(min_length=1, max_length=2, json_schema_extra={"uniqueItems": True},
+              description="Each solver once; every target gets one study per solver."),
+    ] = ["bo", "cmaes"]
     seed: Seed = 0
     budget: Budget | None = None
     bounds: Bounds | None = None
     controller: Controller = "weighted_qp"
-    batch_size: Annotated[int, Field(ge=1, le=MAX_BATCH)] | None = None
+    batch_size: Annotated[int, Field(ge=1, le=MAX_BATCH)] | None = Field(
+        default=None, description=BATCH_SIZE_DOC + " Given to the sweep's bo studies only."
+    )
     options: Options = Field(default_factory=dict)
     cost_convention: CostConventionName = Field(default=DEFAULT_CONVENTION,
                                                 description=COST_CONVENTION_DOC)
@@ -260,12 +283,12 @@ class StudyOut(BaseModel):
     id: int
     name: str
     sweep_id: int | None
-    scenario: str
-    solver: str
+    scenario: Scenario
+    solver: Solver
     params: dict[str, Any]
     solver_options: dict[str, Any]
     seed: int
-    state: str
+    state: StudyState
     reason: str | None
     case: str | None
     progress: ProgressOut
@@ -273,7 +296,7 @@ class StudyOut(BaseModel):
     lower: list[float] | None
     upper: list[float] | None
     theta0: list[float] | None
-    cost_convention: str
+    cost_convention: CostConventionName
     cost_weights: dict[str, float]
     created_at: datetime
     updated_at: datetime
@@ -292,7 +315,7 @@ class RolloutOut(BaseModel):
     index: int
     generation: int
     theta: list[float]
-    state: str
+    state: RolloutState
     attempts: int
     lease_owner: str | None
     heartbeat_at: datetime | None
@@ -329,13 +352,13 @@ class TrajectoryOut(BaseModel):
 class SweepOut(BaseModel):
     id: int
     name: str
-    scenario: str
-    solvers: list[str]
+    scenario: Scenario
+    solvers: list[Solver]
     targets: dict[str, Any]
-    cost_convention: str
+    cost_convention: CostConventionName
     cost_weights: dict[str, float]
     created_at: datetime
-    state: str
+    state: SweepState
     progress: dict[str, int]
     solver_stats: dict[str, dict[str, dict[str, Any]]] = Field(
         description="Per solver and case: count, and mean/std of the best relative costs "
@@ -347,3 +370,27 @@ class SweepOut(BaseModel):
 class Health(BaseModel):
     status: Literal["ok"]
     database: bool
+
+
+class ExportRow(BaseModel):
+    """One study of a sweep's export (JSON; the CSV has the same columns in this order)."""
+
+    study_id: int
+    solver: Solver
+    bo_preset: BoPreset | None
+    cost_convention: CostConventionName
+    target_x: float | None
+    target_y: float | None
+    target_z: float | None
+    state: StudyState
+    reason: str | None
+    case: str | None
+    evaluations: int
+    best_index: int | None
+    best_theta: list[float] | None
+    rel_total: float | None
+    rel_tracking: float | None
+    rel_goal: float | None
+    rel_energy: float | None
+    original_attained: bool | None
+    best_attained: bool | None

@@ -12,7 +12,8 @@ from services.api.schemas import Health
 router = APIRouter(tags=["health"])
 
 
-@router.get("/health", response_model=Health)
+@router.get("/health", response_model=Health, responses={
+    503: {"model": Health, "description": "The API is up but its database is not."}})
 def health(session: ReadSession, response: Response) -> Health:
     try:
         session.execute(text("SELECT 1"))

@@ -5,15 +5,16 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException, status
 
 from services.api.deps import ReadSession
+from services.api.responses import PROTECTED, declare
 from services.api.routes.params import Id
 from services.api.schemas import RolloutOut, TrajectoryOut
 from services.store.models import Replay, Rollout
 from services.store.replay import decode
 
-router = APIRouter(prefix="/rollouts", tags=["rollouts"])
+router = APIRouter(prefix="/rollouts", tags=["rollouts"], responses=PROTECTED)
 
 
-@router.get("/{rollout_id}", response_model=RolloutOut)
+@router.get("/{rollout_id}", response_model=RolloutOut, responses=declare(404, 422))
 def get_rollout(rollout_id: Id, session: ReadSession) -> RolloutOut:
     rollout = session.get(Rollout, rollout_id)
     if rollout is None:
@@ -21,7 +22,8 @@ def get_rollout(rollout_id: Id, session: ReadSession) -> RolloutOut:
     return RolloutOut.model_validate(rollout)
 
 
-@router.get("/{rollout_id}/trajectory", response_model=TrajectoryOut)
+@router.get("/{rollout_id}/trajectory", response_model=TrajectoryOut,
+            responses=declare(404, 422))
 def get_trajectory(rollout_id: Id, session: ReadSession) -> TrajectoryOut:
     """The recorded time series (downsampled for replay) as JSON arrays."""
     replay = session.get(Replay, rollout_id)

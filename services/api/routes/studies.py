@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query, status
 from sqlalchemy import func, select
 
 from services.api.deps import DispatcherDep, ReadSession, WriteSession
+from services.api.responses import PROTECTED, declare
 from services.api.routes.params import Id, Limit, Offset
 from services.api.schemas import (
     MAX_ID,
@@ -16,16 +17,14 @@ from services.api.schemas import (
     StudyCreate,
     StudyOut,
     StudyPage,
+    StudyState,
 )
 from services.api.submit import study_fields
 from services.api.views import studies_out
 from services.store.models import Rollout, Study
 from services.store.studies import cancel_study, create_study, list_studies, lock_study
 
-router = APIRouter(prefix="/studies", tags=["studies"])
-
-StudyState = Literal["queued", "running", "done", "failed", "cancelled"]
-
+router = APIRouter(prefix="/studies", tags=["studies"], responses=PROTECTED)
 
 def _get(session, study_id: int) -> Study:
     study = session.get(Study, study_id)
@@ -34,7 +33,8 @@ def _get(session, study_id: int) -> Study:
     return study
 
 
-@router.post("", response_model=StudyOut, status_code=status.HTTP_201_CREATED)
+@router.post("", response_model=StudyOut, status_code=status.HTTP_201_CREATED,
+             responses=declare(403, 422))
 def submit_study(request: StudyCreate, session: WriteSession, dispatch: DispatcherDep) -> StudyOut:
     """Create a study; a worker starts it (first rollout: the original waypoint)."""
     study = create_study(session, **study_fields(request))
@@ -43,7 +43,7 @@ def submit_study(request: StudyCreate, session: WriteSession, dispatch: Dispatch
     return studies_out(session, [study])[0]
 
 
-@router.get("", response_model=StudyPage)
+@router.get("", response_model=StudyPage, responses=declare(422))
 def get_studies(
     session: ReadSession,
     sweep_id: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
@@ -58,13 +58,13 @@ def get_studies(
     return StudyPage(items=studies_out(session, studies), total=total, limit=limit, offset=offset)
 
 
-@router.get("/{study_id}", response_model=StudyOut)
+@router.get("/{study_id}", response_model=StudyOut, responses=declare(404, 422))
 def get_study(study_id: Id, session: ReadSession) -> StudyOut:
     """State, progress, best theta and costs, and (reaching) the case of the target."""
     return studies_out(session, [_get(session, study_id)])[0]
 
 
-@router.get("/{study_id}/rollouts", response_model=RolloutPage)
+@router.get("/{study_id}/rollouts", response_model=RolloutPage, responses=declare(404, 422))
 def get_rollouts(
     study_id: Id, session: ReadSession, limit: Limit = 100, offset: Offset = 0
 ) -> RolloutPage:
@@ -79,7 +79,8 @@ def get_rollouts(
     return RolloutPage(items=items, total=total, limit=limit, offset=offset)
 
 
-@router.post("/{study_id}/cancel", response_model=StudyOut)
+@router.post("/{study_id}/cancel", response_model=StudyOut,
+             responses=declare(403, 404, 409, 422))
 def cancel(study_id: Id, session: WriteSession) -> StudyOut:
     """Stop the study: no new rollouts; 409 if it already finished."""
     study = lock_study(session, study_id)

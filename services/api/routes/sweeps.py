@@ -11,14 +11,15 @@ from fastapi import APIRouter, HTTPException, Response, status
 from sqlalchemy import select
 
 from services.api.deps import DispatcherDep, ReadSession, WriteSession
+from services.api.responses import PROTECTED, declare
 from services.api.routes.params import Id
-from services.api.schemas import SweepCreate, SweepOut
+from services.api.schemas import ExportRow, SweepCreate, SweepOut
 from services.api.submit import create_sweep_with_studies
 from services.store.models import Study, Sweep
 from services.store.studies import cancel_study, lock_study
 from services.store.sweeps import study_table, summarize
 
-router = APIRouter(prefix="/sweeps", tags=["sweeps"])
+router = APIRouter(prefix="/sweeps", tags=["sweeps"], responses=PROTECTED)
 
 
 def _get(session, sweep_id: int) -> Sweep:
@@ -46,7 +47,8 @@ def _out(sweep: Sweep, rows: list[dict]) -> SweepOut:
     )
 
 
-@router.post("", response_model=SweepOut, status_code=status.HTTP_201_CREATED)
+@router.post("", response_model=SweepOut, status_code=status.HTTP_201_CREATED,
+             responses=declare(403, 422))
 def submit_sweep(request: SweepCreate, session: WriteSession, dispatch: DispatcherDep) -> SweepOut:
     sweep, studies = create_sweep_with_studies(session, request)
     session.commit()
@@ -54,14 +56,25 @@ def submit_sweep(request: SweepCreate, session: WriteSession, dispatch: Dispatch
     return _out(sweep, study_table(session, sweep.id))
 
 
-@router.get("/{sweep_id}", response_model=SweepOut)
+@router.get("/{sweep_id}", response_model=SweepOut, responses=declare(404, 422))
 def get_sweep(sweep_id: Id, session: ReadSession) -> SweepOut:
     """Progress, and per solver and case the counts, mean relative costs and evaluations."""
     sweep = _get(session, sweep_id)
     return _out(sweep, study_table(session, sweep_id))
 
 
-@router.get("/{sweep_id}/export")
+EXPORT_CONTENT = {
+    200: {
+        "description": "The table: `format=csv` (default) as text/csv with a header row "
+        "(best_theta as space-separated numbers), `format=json` as a JSON array of rows.",
+        "model": list[ExportRow],  # application/json
+        "content": {"text/csv": {"schema": {"type": "string"}}},
+    }
+}
+
+
+@router.get("/{sweep_id}/export", response_class=Response,
+            responses=EXPORT_CONTENT | declare(404, 422))
 def export_sweep(
     sweep_id: Id, session: ReadSession, format: Literal["csv", "json"] = "csv"
 ) -> Response:
@@ -83,7 +96,7 @@ def export_sweep(
     )
 
 
-@router.post("/{sweep_id}/cancel", response_model=SweepOut)
+@router.post("/{sweep_id}/cancel", response_model=SweepOut, responses=declare(403, 404, 422))
 def cancel_sweep(sweep_id: Id, session: WriteSession) -> SweepOut:
     """Cancel every study of the sweep that has not finished."""
     sweep = _get(session, sweep_id)
