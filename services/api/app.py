@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
+from starlette.exceptions import HTTPException
 
 from services.api.auth import BearerAuth, document_security
-from services.api.errors import validation_error
+from services.api.errors import http_error, validation_error
 from services.api.routes import health, rollouts, studies, sweeps
 from services.settings import Settings, get_settings
 from services.worker.config import make_celery
@@ -17,7 +18,10 @@ workers run their rollouts, results land in the database.
 
 Every endpoint but `/health` needs `Authorization: Bearer <token>` (TCOPT_API_TOKEN; `tcopt up`
 writes one to the data folder). Caps: budget <= 200 evaluations, <= 200 targets per sweep,
-BO batch <= 16, coordinates within +-5 m, pages of <= 500 items."""
+BO batch <= 16, coordinates within +-5 m, pages of <= 500 items.
+
+This document is the whole contract: every status an operation can answer is listed with its
+body; rules between fields (lower < upper, batch size only for BO) are in the descriptions."""
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -34,6 +38,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(module.router)
     app.add_middleware(BearerAuth, token=token)
     app.add_exception_handler(RequestValidationError, validation_error)
+    app.add_exception_handler(HTTPException, http_error)
 
     def openapi() -> dict:
         if app.openapi_schema is None:

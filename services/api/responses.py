@@ -1,11 +1,13 @@
 """Every answer but the success, declared for /openapi.json: the one place to extend.
 
-A route lists the status codes its code can answer besides its success with
+A route lists the status codes its code (and FastAPI's parsing of it) can answer besides its
+success with
 `responses=declare(...)`; each code has one body model and description here, the same that
 errors.py, auth.py and HTTPException bodies produce. The routers of protected paths carry
 `PROTECTED` (the 401 of the bearer-token middleware). tests/services/test_openapi.py holds
 every route to it: a raised status that is not declared fails the test, and so does a route
-that needs a token, takes input or names a resource and does not declare 401, 422 or 404.
+that needs a token, writes, takes input or a body, or names a resource and does not declare 401,
+403, 422, 400 or 404.
 """
 
 from __future__ import annotations
@@ -48,6 +50,11 @@ WWW_AUTHENTICATE = {
 }
 
 _RESPONSES: dict[int, dict[str, Any]] = {
+    400: {
+        "model": ErrorOut,
+        "description": "The body could not be read as text (not UTF-8); malformed JSON is a "
+        "422 (json_invalid).",
+    },
     401: {
         "model": ErrorOut,
         "description": "No bearer token, or not a known one (checked before anything else: "

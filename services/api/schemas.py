@@ -13,6 +13,7 @@ from typing import Annotated, Any, Literal
 from pydantic import (
     AfterValidator,
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     field_validator,
@@ -28,6 +29,7 @@ MAX_COORD = 5.0
 MAX_PAGE = 500
 MAX_OPTIONS = 20
 MAX_ID = 2**31 - 1  # database integer keys
+MAX_NAME = 200  # the name columns' length
 
 
 def _no_nul(value: str) -> str:
@@ -36,6 +38,16 @@ def _no_nul(value: str) -> str:
     return value
 
 
+def _whole(value: Any) -> Any:
+    """120.0 is an integer to JSON Schema: take it as 120 (the strict models refuse floats)."""
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    return value
+
+
+WHOLE = BeforeValidator(_whole)
+"""After the bounds of an int field of a request (before them, pydantic leaves the bounds out
+of the JSON schema): a JSON integer, never true/false or a string (strict mode)."""
 Scenario = Literal["reaching", "standing"]
 Solver = Literal["bo", "cmaes"]
 Controller = Literal["weighted_qp", "momentum"]
@@ -50,9 +62,10 @@ Vector3 = Annotated[list[Coordinate], Field(min_length=3, max_length=3)]
 NO_NUL = "^[^\\x00]*$"
 """The NUL rule as a JSON Schema pattern (the check itself stays _no_nul, for its message)."""
 Text = Annotated[str, AfterValidator(_no_nul), Field(json_schema_extra={"pattern": NO_NUL})]
-Name = Annotated[Text, Field(min_length=1, max_length=200)]
-Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
-Budget = Annotated[int, Field(ge=1, le=MAX_BUDGET)]
+Name = Annotated[Text, Field(min_length=1, max_length=MAX_NAME)]
+Seed = Annotated[int, Field(ge=0, le=2**31 - 1), WHOLE]
+Budget = Annotated[int, Field(ge=1, le=MAX_BUDGET), WHOLE]
+BatchSize = Annotated[int, Field(ge=1, le=MAX_BATCH), WHOLE]
 OptionValue = (
     bool
     | Annotated[int, Field(ge=-(2**53), le=2**53)]
@@ -87,7 +100,10 @@ Options = Annotated[
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """A request body: no unknown fields, and no coercion (`"seed": false` or `"3"` is a 422,
+    as the schema says), but for integral floats (Integer)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
 
 
 class Bounds(Strict):
@@ -160,7 +176,7 @@ class StudyCommon(Strict):
     )
     bounds: Bounds | None = None
     controller: Controller = "weighted_qp"
-    batch_size: Annotated[int, Field(ge=1, le=MAX_BATCH)] | None = Field(
+    batch_size: BatchSize | None = Field(
         default=None, description=BATCH_SIZE_DOC
     )
     options: Options = Field(default_factory=dict)
@@ -201,7 +217,7 @@ StudyCreate = Annotated[ReachingStudy | StandingStudy, Field(discriminator="scen
 
 
 class RandomTargets(Strict):
-    random: Annotated[int, Field(ge=1, le=MAX_SWEEP_TARGETS)]
+    random: Annotated[int, Field(ge=1, le=MAX_SWEEP_TARGETS), WHOLE]
     seed: Seed = 0
 
 
@@ -224,7 +240,7 @@ class SweepCreate(Strict):
     budget: Budget | None = None
     bounds: Bounds | None = None
     controller: Controller = "weighted_qp"
-    batch_size: Annotated[int, Field(ge=1, le=MAX_BATCH)] | None = Field(
+    batch_size: BatchSize | None = Field(
         default=None, description=BATCH_SIZE_DOC + " Given to the sweep's bo studies only."
     )
     options: Options = Field(default_factory=dict)

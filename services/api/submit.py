@@ -8,6 +8,7 @@ from sqlalchemy.orm import Session
 
 from core.costs import DEFAULT_WEIGHTS
 from services.api.schemas import (
+    MAX_NAME,
     CostWeights,
     RandomTargets,
     ReachingStudy,
@@ -77,6 +78,12 @@ def resolve_targets(targets: Any) -> tuple[list[list[float]], dict[str, Any]]:
     return [list(t) for t in targets], {"kind": "list", "n": len(targets)}
 
 
+def study_name(sweep_name: str, i: int, solver: str) -> str:
+    """`<sweep> #i solver`, the sweep's part shortened so that a long sweep name still fits."""
+    suffix = f" #{i} {solver}"
+    return sweep_name[: MAX_NAME - len(suffix)] + suffix
+
+
 def create_sweep_with_studies(session: Session, request: SweepCreate) -> tuple[Sweep, list[Study]]:
     points, spec = resolve_targets(request.targets)
     sweep = create_sweep(
@@ -95,7 +102,7 @@ def create_sweep_with_studies(session: Session, request: SweepCreate) -> tuple[S
             bo = {"batch_size": request.batch_size, "bo_preset": request.bo_preset}
             one = ReachingStudy(scenario="reaching", solver=solver, target=target,
                                 **(bo if solver == "bo" else {}), **shared)
-            fields = study_fields(one) | {"name": f"{sweep.name} #{i} {solver}"}
+            fields = study_fields(one) | {"name": study_name(sweep.name, i, solver)}
             studies.append(Study(sweep_id=sweep.id, state="queued", **fields))
     session.add_all(studies)
     session.flush()

@@ -2,10 +2,10 @@
 
 Static checks over the app's routes and the document, so that a new endpoint cannot forget
 one: a protected operation declares 401 (the token middleware) and its security; one that
-takes input declares 422; one with an {id} declares 404; one that writes declares 403 (a
-read-only token, or another token's work). And any status the route's own code raises
-(HTTPException(...) or response.status_code = ..., in the endpoint, the module functions it
-calls, and its dependencies) must be declared with an error body.
+takes input declares 422; one with a body 400 (not UTF-8); one with an {id} 404; one that
+writes 403 (a read-only token, or another token's work). And any status the route's own code
+raises (HTTPException(...) or response.status_code = ..., in the endpoint, the module
+functions it calls, and its dependencies) must be declared with an error body.
 """
 
 from __future__ import annotations
@@ -130,7 +130,7 @@ def test_every_protected_operation_declares_401_and_its_scheme(app, document):
         assert "WWW-Authenticate" in answer["headers"]
 
 
-@pytest.mark.parametrize("check", ["422", "404", "403"])
+@pytest.mark.parametrize("check", ["422", "400", "404", "403"])
 def test_operations_declare_what_their_shape_implies(app, document, check):
     for route, method in _routes(app):
         operation = _operation(document, route, method)
@@ -138,7 +138,8 @@ def test_operations_declare_what_their_shape_implies(app, document, check):
         takes_input = bool(operation.get("parameters") or operation.get("requestBody"))
         has_id = any(p["in"] == "path" for p in operation.get("parameters", []))
         protected = route.path_format not in PUBLIC_PATHS
-        needed = {"422": takes_input, "404": has_id, "403": protected and method in WRITES}
+        needed = {"422": takes_input, "400": "requestBody" in operation, "404": has_id,
+                  "403": protected and method in WRITES}
         if needed[check]:
             assert check in declared, f"{_ids((route, method))} does not declare {check}"
 
@@ -195,3 +196,10 @@ def test_constraints_and_rules_are_in_the_schema(document):
     sweep = schemas["SweepCreate"]["properties"]
     assert sweep["solvers"]["uniqueItems"] is True
     assert "Cross-field rule" in sweep["bo_preset"]["description"]
+
+
+def test_no_bound_is_lost_to_a_validator(document):
+    """Pydantic writes `ge`/`le` (not JSON Schema) when a validator precedes a field's bounds."""
+    text = str(document["components"]["schemas"])
+    for keyword in ("'ge'", "'le'", "'gt'", "'lt'"):
+        assert keyword + ":" not in text

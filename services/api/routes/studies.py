@@ -34,7 +34,7 @@ def _get(session, study_id: int) -> Study:
 
 
 @router.post("", response_model=StudyOut, status_code=status.HTTP_201_CREATED,
-             responses=declare(403, 422))
+             responses=declare(400, 403, 422))
 def submit_study(request: StudyCreate, session: WriteSession, dispatch: DispatcherDep) -> StudyOut:
     """Create a study; a worker starts it (first rollout: the original waypoint)."""
     study = create_study(session, **study_fields(request))

@@ -48,7 +48,7 @@ def _out(sweep: Sweep, rows: list[dict]) -> SweepOut:
 
 
 @router.post("", response_model=SweepOut, status_code=status.HTTP_201_CREATED,
-             responses=declare(403, 422))
+             responses=declare(400, 403, 422))
 def submit_sweep(request: SweepCreate, session: WriteSession, dispatch: DispatcherDep) -> SweepOut:
     sweep, studies = create_sweep_with_studies(session, request)
     session.commit()
