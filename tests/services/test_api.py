@@ -221,3 +221,28 @@ def test_sweep_of_listed_targets(api):
     assert api.get(f"/sweeps/{sweep['id']}/export", params={"format": "xml"}).status_code == 422
     cancelled = api.post(f"/sweeps/{sweep['id']}/cancel").json()
     assert cancelled["state"] == "cancelled" and cancelled["progress"]["cancelled"] == 4
+
+
+@pytest.mark.parametrize("field,value", [("seed", False), ("seed", "3"), ("budget", 2.5),
+                                         ("batch_size", True)])
+def test_no_coercion_into_integers(lite_api, field, value):
+    """The schema says integer: a boolean, a string or a fraction is a 422 (2.0 is 2)."""
+    assert ["body", "reaching", field] in _loc(lite_api.post("/studies",
+                                                            json={**REACH, field: value}))
+    created = lite_api.post("/studies", json={**REACH, "budget": 12.0})
+    assert created.status_code == 201 and created.json()["progress"]["budget"] == 12
+
+
+def test_method_not_allowed_lists_every_method_of_the_path(lite_api):
+    response = lite_api.request("OPTIONS", "/studies")
+    assert response.status_code == 405
+    assert response.headers["allow"] == "GET, POST"
+    assert lite_api.delete("/studies/1").headers["allow"] == "GET"
+
+
+def test_a_long_sweep_name_fits_its_studies(api):
+    body = {"targets": [[0.3, -0.2, 0.5]], "solvers": ["cmaes"], "name": "s" * 200}
+    sweep = api.post("/sweeps", json=body)
+    assert sweep.status_code == 201, sweep.text
+    study = api.get("/studies", params={"sweep_id": sweep.json()["id"]}).json()["items"][0]
+    assert len(study["name"]) == 200 and study["name"].endswith(" #0 cmaes")
