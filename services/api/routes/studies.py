@@ -6,13 +6,14 @@ change its priority (403 for anyone else; a read-only token is stopped before, a
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query, status
 from sqlalchemy import func, select
 
 from services.api.auth import PrincipalDep, require_owner
 from services.api.deps import DispatcherDep, ReadSession, WriteSession
+from services.api.responses import PROTECTED, declare
 from services.api.routes.params import Id, Limit, Offset
 from services.api.schemas import (
     MAX_ID,
@@ -22,6 +23,7 @@ from services.api.schemas import (
     StudyCreate,
     StudyOut,
     StudyPage,
+    StudyState,
 )
 from services.api.submit import study_fields
 from services.api.views import studies_out
@@ -29,10 +31,7 @@ from services.store.models import STUDY_ACTIVE, Rollout, Study
 from services.store.studies import cancel_study, create_study, list_studies, lock_study
 from services.store.tokens import Principal
 
-router = APIRouter(prefix="/studies", tags=["studies"])
-
-StudyState = Literal["queued", "running", "done", "failed", "cancelled"]
-
+router = APIRouter(prefix="/studies", tags=["studies"], responses=PROTECTED)
 
 def _get(session, study_id: int) -> Study:
     study = session.get(Study, study_id)
@@ -41,7 +40,8 @@ def _get(session, study_id: int) -> Study:
     return study
 
 
-@router.post("", response_model=StudyOut, status_code=status.HTTP_201_CREATED)
+@router.post("", response_model=StudyOut, status_code=status.HTTP_201_CREATED,
+             responses=declare(400, 403, 422))
 def submit_study(request: StudyCreate, session: WriteSession, dispatch: DispatcherDep,
                  who: PrincipalDep) -> StudyOut:  # fmt: skip
     """Create a study owned by the caller; a worker starts it (first rollout: the original
@@ -52,7 +52,7 @@ def submit_study(request: StudyCreate, session: WriteSession, dispatch: Dispatch
     return studies_out(session, [study])[0]
 
 
-@router.get("", response_model=StudyPage)
+@router.get("", response_model=StudyPage, responses=declare(422))
 def get_studies(
     session: ReadSession,
     sweep_id: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
@@ -67,13 +67,13 @@ def get_studies(
     return StudyPage(items=studies_out(session, studies), total=total, limit=limit, offset=offset)
 
 
-@router.get("/{study_id}", response_model=StudyOut)
+@router.get("/{study_id}", response_model=StudyOut, responses=declare(404, 422))
 def get_study(study_id: Id, session: ReadSession) -> StudyOut:
     """State, progress, best theta and costs, and (reaching) the case of the target."""
     return studies_out(session, [_get(session, study_id)])[0]
 
 
-@router.get("/{study_id}/rollouts", response_model=RolloutPage)
+@router.get("/{study_id}/rollouts", response_model=RolloutPage, responses=declare(404, 422))
 def get_rollouts(
     study_id: Id, session: ReadSession, limit: Limit = 100, offset: Offset = 0
 ) -> RolloutPage:
@@ -88,7 +88,8 @@ def get_rollouts(
     return RolloutPage(items=items, total=total, limit=limit, offset=offset)
 
 
-@router.post("/{study_id}/cancel", response_model=StudyOut)
+@router.post("/{study_id}/cancel", response_model=StudyOut,
+             responses=declare(403, 404, 409, 422))
 def cancel(study_id: Id, session: WriteSession, who: PrincipalDep) -> StudyOut:
     """Stop the study: no new rollouts; 403 if it is not the caller's, 409 if it already
     finished."""
@@ -108,7 +109,8 @@ def _locked(session, study_id: int, who: Principal) -> Study:
     return study
 
 
-@router.patch("/{study_id}", response_model=StudyOut)
+@router.patch("/{study_id}", response_model=StudyOut,
+              responses=declare(400, 403, 404, 409, 422))
 def patch_study(study_id: Id, change: PriorityPatch, session: WriteSession,
                 who: PrincipalDep) -> StudyOut:  # fmt: skip
     """Change the study's priority (-100..100, higher first), also while it runs. The

@@ -16,14 +16,15 @@ from sqlalchemy import func, select, update
 
 from services.api.auth import PrincipalDep, require_owner
 from services.api.deps import DispatcherDep, ReadSession, WriteSession
+from services.api.responses import PROTECTED, declare
 from services.api.routes.params import Id
-from services.api.schemas import PriorityPatch, SweepCreate, SweepOut
+from services.api.schemas import ExportRow, PriorityPatch, SweepCreate, SweepOut
 from services.api.submit import create_sweep_with_studies
 from services.store.models import STUDY_ACTIVE, Study, Sweep
 from services.store.studies import cancel_study, lock_study
 from services.store.sweeps import study_table, summarize
 
-router = APIRouter(prefix="/sweeps", tags=["sweeps"])
+router = APIRouter(prefix="/sweeps", tags=["sweeps"], responses=PROTECTED)
 
 
 def _get(session, sweep_id: int) -> Sweep:
@@ -53,7 +54,8 @@ def _out(sweep: Sweep, rows: list[dict]) -> SweepOut:
     )
 
 
-@router.post("", response_model=SweepOut, status_code=status.HTTP_201_CREATED)
+@router.post("", response_model=SweepOut, status_code=status.HTTP_201_CREATED,
+             responses=declare(400, 403, 422))
 def submit_sweep(request: SweepCreate, session: WriteSession, dispatch: DispatcherDep,
                  who: PrincipalDep) -> SweepOut:  # fmt: skip
     """Create the sweep and its studies, owned by the caller, at the request's priority."""
@@ -63,14 +65,25 @@ def submit_sweep(request: SweepCreate, session: WriteSession, dispatch: Dispatch
     return _out(sweep, study_table(session, sweep.id))
 
 
-@router.get("/{sweep_id}", response_model=SweepOut)
+@router.get("/{sweep_id}", response_model=SweepOut, responses=declare(404, 422))
 def get_sweep(sweep_id: Id, session: ReadSession) -> SweepOut:
     """Progress, and per solver and case the counts, mean relative costs and evaluations."""
     sweep = _get(session, sweep_id)
     return _out(sweep, study_table(session, sweep_id))
 
 
-@router.get("/{sweep_id}/export")
+EXPORT_CONTENT = {
+    200: {
+        "description": "The table: `format=csv` (default) as text/csv with a header row "
+        "(best_theta as space-separated numbers), `format=json` as a JSON array of rows.",
+        "model": list[ExportRow],  # application/json
+        "content": {"text/csv": {"schema": {"type": "string"}}},
+    }
+}
+
+
+@router.get("/{sweep_id}/export", response_class=Response,
+            responses=EXPORT_CONTENT | declare(404, 422))
 def export_sweep(
     sweep_id: Id, session: ReadSession, format: Literal["csv", "json"] = "csv"
 ) -> Response:
@@ -92,7 +105,7 @@ def export_sweep(
     )
 
 
-@router.post("/{sweep_id}/cancel", response_model=SweepOut)
+@router.post("/{sweep_id}/cancel", response_model=SweepOut, responses=declare(403, 404, 422))
 def cancel_sweep(sweep_id: Id, session: WriteSession, who: PrincipalDep) -> SweepOut:
     """Cancel every study of the sweep that has not finished; 403 if it is not the caller's."""
     sweep = _get(session, sweep_id)
@@ -105,7 +118,8 @@ def cancel_sweep(sweep_id: Id, session: WriteSession, who: PrincipalDep) -> Swee
     return _out(sweep, study_table(session, sweep_id))
 
 
-@router.patch("/{sweep_id}", response_model=SweepOut)
+@router.patch("/{sweep_id}", response_model=SweepOut,
+              responses=declare(400, 403, 404, 409, 422))
 def patch_sweep(sweep_id: Id, change: PriorityPatch, session: WriteSession,
                 who: PrincipalDep) -> SweepOut:  # fmt: skip
     """Change the sweep's priority (-100..100, higher first), also while it runs.
