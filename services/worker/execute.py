@@ -114,12 +114,18 @@ def relative(cost: dict | None, reference: dict | None, study: Study) -> dict | 
     return relative_costs(breakdown(cost), breakdown(reference))
 
 
+Simulate = Callable[[Job, Callable[[], bool] | None], RolloutResult | None]
+"""How a claimed rollout becomes a result: :func:`simulate`, or a stand-in (bench/coordination.py
+runs the real claim, heartbeat, store and advance path around a sleep)."""
+
+
 class Executor:
     """Runs rollouts for one worker process."""
 
-    def __init__(self, settings: Settings, dispatcher: Dispatcher):
+    def __init__(self, settings: Settings, dispatcher: Dispatcher, simulate: Simulate = simulate):
         self.settings = settings
         self.dispatcher = dispatcher
+        self.simulate = simulate
         self.owner = worker_id()
 
     @property
@@ -141,7 +147,7 @@ class Executor:
         while job is not None:
             with Heartbeat(self.url, job.rollout_id, self.owner,
                            self.settings.heartbeat_s) as beat:  # fmt: skip
-                result = simulate(job, beat.lost.is_set)
+                result = self.simulate(job, beat.lost.is_set)
             if result is None:  # the reaper took the lease back: another attempt runs it
                 log.warning("abandoned rollout %s: its lease was taken back", job.rollout_id)
                 return
