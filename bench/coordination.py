@@ -45,7 +45,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections import Counter, defaultdict
+from collections import Counter
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from datetime import UTC, datetime
@@ -72,6 +72,10 @@ from services.worker.dispatch import Dispatcher  # noqa: E402
 ENV_DIR = "TCOPT_COORD_DIR"
 """Set for the Celery worker processes: the folder of the stored result and the event logs."""
 ENV_ROLLOUT_S = "TCOPT_COORD_ROLLOUT_S"
+ENV_REAL_START = "TCOPT_COORD_REAL_START"
+"""Set to 1: every study start builds its scenario (simulator-side work, ~0.1 s of CPU on a
+quiet machine); by default one box per solver and process is reused, which is the same box:
+a reaching scenario's bounds and original waypoint do not depend on its target."""
 ENV_POOL = "TCOPT_COORD_POOL"
 """Per-process connection pool of the workers, "size,overflow": the server's 100 connections
 are shared with other users of this machine."""
@@ -150,6 +154,7 @@ class Probe:
         self.events: list[dict] = []  # in-process (tight mode): kept in memory
         self.statements: Counter[str] = Counter()
         self.commits: Counter[str] = Counter()
+        self.kinds: Counter[str] = Counter()
 
     def phase(self) -> str:
         label = getattr(self.local, "phase", None)
@@ -178,7 +183,7 @@ class Probe:
     def snapshot(self) -> dict:
         with self.lock:
             return {"k": "counters", "t": time.time(), "statements": dict(self.statements),
-                    "commits": dict(self.commits)}  # fmt: skip
+                    "commits": dict(self.commits), "kinds": dict(self.kinds)}  # fmt: skip
 
     def flush_every(self, seconds: float) -> None:
         def loop():
@@ -198,10 +203,12 @@ def install(probe: Probe) -> None:
     from services.worker import heartbeat as heartbeat_module
 
     @event.listens_for(Engine, "before_cursor_execute")
-    def _statement(*_args):
+    def _statement(_conn, _cursor, statement, *_args):
         label = probe.phase()
+        kind = f"{label}: {' '.join(statement.split()[:6])[:70]}"
         with probe.lock:
             probe.statements[label] += 1
+            probe.kinds[kind] += 1
 
     @event.listens_for(Engine, "commit")
     def _commit(*_args):
@@ -255,6 +262,15 @@ def install(probe: Probe) -> None:
                    cpu=time.thread_time() - c0, n=len(batch))  # fmt: skip
         return tco, batch
 
+    if os.environ.get(ENV_REAL_START) != "1":
+        real_box, boxes = execute.scenario_box, {}
+
+        def scenario_box(study):
+            if study.solver not in boxes:
+                boxes[study.solver] = real_box(study)
+            return dict(boxes[study.solver])
+
+        execute.scenario_box = scenario_box
     execute.session_scope = timed_scope
     heartbeat_module.session_scope = timed_scope
     execute.lock_study = timed_lock
@@ -320,7 +336,7 @@ def __getattr__(name: str):
         raise AttributeError(name)
     if _worker_app is None:
         folder = Path(os.environ[ENV_DIR])
-        size, overflow = (int(v) for v in os.environ.get(ENV_POOL, "8,8").split(","))
+        size, overflow = (int(v) for v in os.environ.get(ENV_POOL, "16,0").split(","))
         db.POOL_SIZE, db.POOL_OVERFLOW = size, overflow
         from services.settings import get_settings
         from services.worker import tasks
@@ -509,10 +525,7 @@ def figures(label, workers, url, database, before: Snapshot, after: Snapshot, ev
 def verdict(f: Figures) -> str:
     """What bounds this row: the largest share of a simulated worker's time per rollout."""
     per = f.workers * f.window_s / max(f.rollouts, 1)  # worker-seconds per rollout
-    if f.rollout_s == 0:
-        shares = {}
-    else:
-        shares = {"simulation": f.per_rollout(f.of("sim"))}
+    shares = {"simulation": f.per_rollout(f.of("sim"))} if f.rollout_s else {}
     shares |= {
         "claim txn": f.per_rollout(f.of("txn", "claim")),
         "lock wait": f.per_rollout(f.of("txn", "store", "wait")),
@@ -557,6 +570,12 @@ def print_table(rows: list[Figures]) -> None:
               f" | {1000 * f.per_rollout(f.of('txn', 'store', 'cpu')):.1f} | "
               f"{1000 * f.redis_cpu / n:.2f} | {f.wal_bytes / n / 1024:.0f} | "
               f"{f.stored_bytes / 1024:.0f} | {by_phase}")
+    print("\nstatements per rollout by kind (last row):")
+    last = rows[-1]
+    kinds = sorted(last.counters.get("kinds", {}).items(), key=lambda kv: -kv[1])
+    for kind, count in kinds:
+        if count / max(last.rollouts, 1) >= 0.05:
+            print(f"  {count / max(last.rollouts, 1):5.2f}  {kind}")
     print("\nwhere a simulated worker's time goes, seconds per rollout:")
     for f in rows:
         _, shares, per = verdict(f)
@@ -569,7 +588,7 @@ def print_table(rows: list[Figures]) -> None:
 def counters_delta(folder: Path, start: float, end: float) -> tuple[list[dict], dict]:
     """Events of every worker process, and their statement/commit counts over the window
     (the difference of each process's last snapshot before `start` and before `end`)."""
-    events, delta = [], {"statements": Counter(), "commits": Counter()}
+    events, delta = [], {"statements": Counter(), "commits": Counter(), "kinds": Counter()}
     for path in folder.glob("events-*.jsonl"):
         first, last = None, None
         for line in path.read_text().splitlines():
@@ -585,7 +604,7 @@ def counters_delta(folder: Path, start: float, end: float) -> tuple[list[dict], 
                 last = item
         if last is None:
             continue
-        for key in ("statements", "commits"):
+        for key in ("statements", "commits", "kinds"):
             delta[key].update(Counter(last[key]))
             if first is not None:
                 delta[key].subtract(Counter(first[key]))
@@ -610,7 +629,8 @@ def run_celery(args, folder: Path, workers: int) -> Figures:
         dispatcher = Dispatcher(make_celery(settings))
         env = os.environ | {"DATABASE_URL": url, "BROKER_URL": BROKER, "TCOPT_QUEUE": queue_name,
                             "TCOPT_DATA_DIR": str(run_dir), ENV_DIR: str(run_dir),
-                            ENV_ROLLOUT_S: str(args.rollout_s), ENV_POOL: args.pool}  # fmt: skip
+                            ENV_ROLLOUT_S: str(args.rollout_s), ENV_POOL: args.pool,
+                            ENV_REAL_START: "1" if args.real_start else "0"}  # fmt: skip
         command = ["nice", "-n", "19", sys.executable, "-m", "celery", "--quiet", "-A",
                    "bench.coordination", "worker", "--pool", "threads", "-c", str(threads),
                    "--loglevel=WARNING", "--without-gossip", "--without-mingle",
@@ -655,8 +675,8 @@ def run_celery(args, folder: Path, workers: int) -> Figures:
         return found
 
 
-def run_tight(args, folder: Path, threads: int) -> Figures:
-    probe = Probe(None)
+def run_tight(args, folder: Path, threads: int, probe: Probe) -> Figures:
+    probe.events.clear()
     with scratch_database("coord") as url:
         database = url.rsplit("/", 1)[1]
         upgrade(url)
@@ -678,7 +698,7 @@ def run_tight(args, folder: Path, threads: int) -> Figures:
                     continue
                 executor.run(rollout_id)
 
-        feeder = Feeder(url, max(2, args.studies_per_worker * threads * 4), start,
+        feeder = Feeder(url, max(2, round(args.studies_per_worker * threads * 4)), start,
                         args.solvers.split(","))
         pool = [threading.Thread(target=loop, daemon=True) for _ in range(threads)]
         feeder.start()
@@ -696,7 +716,7 @@ def run_tight(args, folder: Path, threads: int) -> Figures:
             t.join()
         feeder.join()
         counters = {k: dict(Counter(after_counts[k]) - Counter(before_counts[k]))
-                    for k in ("statements", "commits")}  # fmt: skip
+                    for k in ("statements", "commits", "kinds")}  # fmt: skip
         found = figures("tight", threads, url, database, before, after, probe.events,
                         counters, 0.0)  # fmt: skip
         db.dispose(url)
@@ -714,7 +734,11 @@ def main() -> None:
     parser.add_argument("--measure-s", type=float, default=30.0)
     parser.add_argument("--studies-per-worker", type=float, default=1.0)
     parser.add_argument("--solvers", default="bo,cmaes")
-    parser.add_argument("--pool", default="8,8", help="celery: connections per process")
+    parser.add_argument("--pool", default="16,0",
+                        help="celery: connections per process, size,overflow (no overflow: "
+                             "connections that close take their backend's CPU count along)")
+    parser.add_argument("--real-start", action="store_true",
+                        help="build each study's scenario at its start (see ENV_REAL_START)")
     args = parser.parse_args()
     import logging
 
@@ -733,9 +757,12 @@ def main() -> None:
                 rows.append(run_celery(args, folder, workers))
                 print_table(rows[-1:])
         else:
+            os.environ[ENV_REAL_START] = "1" if args.real_start else "0"
+            probe = Probe(None)
+            install(probe)
             for threads in (int(v) for v in args.threads.split(",")):
                 print(f"-- tight loop, {threads} threads ...", flush=True)
-                rows.append(run_tight(args, folder, threads))
+                rows.append(run_tight(args, folder, threads, probe))
                 print_table(rows[-1:])
         print("\n== all rows ==")
         print_table(rows)
