@@ -46,13 +46,21 @@ def finite(value: Any) -> Any:
 
 
 def add_candidates(
-    session: Session, study: Study, candidates: list[tuple[int, list[float]]]
+    session: Session,
+    study: Study,
+    candidates: list[tuple[int, list[float]]],
+    generation: int | None = None,
 ) -> list[int]:
-    """Insert queued rows for a new batch of (index, theta); returns their ids."""
-    generation = session.scalar(
-        select(func.max(Rollout.generation)).where(Rollout.study_id == study.id)
-    )
-    generation = 0 if generation is None else generation + 1
+    """Insert queued rows for a new batch of (index, theta); returns their ids.
+
+    `generation` is the batch's number when the caller knows it (advancing has read the
+    study's rows); else it is one more than the study's last.
+    """
+    if generation is None:
+        last = session.scalar(
+            select(func.max(Rollout.generation)).where(Rollout.study_id == study.id)
+        )
+        generation = 0 if last is None else last + 1
     now = utcnow()
     rows = [
         Rollout(
@@ -71,9 +79,11 @@ def add_candidates(
 
 
 def claim(session: Session, rollout_id: int, owner: str) -> Rollout | None:
-    """Take the lease of a queued rollout; None if it is not queued (taken, done, cancelled)."""
+    """Take the lease of a queued rollout; None if it is not queued (taken, done, cancelled).
+
+    One statement: the row comes back by RETURNING (PostgreSQL; SQLite since 3.35)."""
     now = utcnow()
-    result = session.execute(
+    return session.scalars(
         update(Rollout)
         .where(Rollout.id == rollout_id, Rollout.state == "queued")
         .values(
@@ -83,10 +93,9 @@ def claim(session: Session, rollout_id: int, owner: str) -> Rollout | None:
             heartbeat_at=now,
             started_at=now,
         )
-    )
-    if result.rowcount != 1:
-        return None
-    return session.get(Rollout, rollout_id, populate_existing=True)
+        .returning(Rollout),
+        execution_options={"populate_existing": True},
+    ).one_or_none()
 
 
 def heartbeat(session: Session, rollout_id: int, owner: str) -> bool:
@@ -100,12 +109,14 @@ def heartbeat(session: Session, rollout_id: int, owner: str) -> bool:
 
 
 def record(
-    session: Session, rollout: Rollout, result: RolloutResult, relative: dict | None
+    session: Session, rollout: Rollout | int, result: RolloutResult, relative: dict | None
 ) -> bool:
     """Store a result unless one is stored already (first result wins); True if stored.
 
-    The caller holds the study's row lock, so advancement sees every result exactly once.
+    `rollout` is the row or its id (the write needs no read). The caller holds the study's
+    row lock, so advancement sees every result exactly once.
     """
+    rollout_id = rollout if isinstance(rollout, int) else rollout.id
     cost = result.cost or {}
     values = {
         "state": "failed" if result.failed else "done",
@@ -126,13 +137,13 @@ def record(
         values |= {f"rel_{key}": relative[key] for key in ("total", "tracking", "goal", "energy")}
     stored = session.execute(
         update(Rollout)
-        .where(Rollout.id == rollout.id, Rollout.state.in_(ROLLOUT_PENDING))
+        .where(Rollout.id == rollout_id, Rollout.state.in_(ROLLOUT_PENDING))
         .values(**finite(values))
     )
     if stored.rowcount != 1:
         return False
     if result.replay is not None:
-        session.add(Replay(rollout_id=rollout.id, encoding=ENCODING, data=result.replay))
+        session.add(Replay(rollout_id=rollout_id, encoding=ENCODING, data=result.replay))
     session.flush()
     return True
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy import and_, case, func, select, update
-from sqlalchemy.orm import Session, load_only
+from sqlalchemy.orm import Session, aliased, load_only
 
 from services.store.models import STUDY_ACTIVE, Rollout, Study
 from services.store.types import utcnow
@@ -47,6 +47,32 @@ def lock_study(session: Session, study_id: int) -> Study | None:
         .with_for_update()
         .execution_options(populate_existing=True)
     )
+
+
+ORIGINAL_COST = (Rollout.state, Rollout.tracking, Rollout.goal, Rollout.energy, Rollout.t_end)
+"""What the relative costs (eq. 13) need of a study's original rollout."""
+
+
+def lock_study_with_original(session: Session, study_id: int) -> tuple[Study | None, dict | None]:
+    """:func:`lock_study`, and in the same statement the cost breakdown of the study's
+    original rollout (index 0) if it is done, else None.
+
+    The original is final before any other rollout of the study exists (it is the first batch,
+    alone), so reading it beside the lock cannot see it change."""
+    original = aliased(Rollout)
+    row = session.execute(
+        select(Study, *(getattr(original, c.key) for c in ORIGINAL_COST))
+        .outerjoin(original, and_(original.study_id == Study.id, original.index == 0))
+        .where(Study.id == study_id)
+        .with_for_update(of=Study)
+        .execution_options(populate_existing=True)
+    ).one_or_none()
+    if row is None:
+        return None, None
+    study, state, tracking, goal, energy, t_end = row
+    if state != "done":
+        return study, None
+    return study, {"tracking": tracking, "goal": goal, "energy": energy, "t_end": t_end}
 
 
 def progress_of(session: Session, study_ids: list[int]) -> dict[int, Progress]:

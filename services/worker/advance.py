@@ -25,10 +25,11 @@ log = logging.getLogger(__name__)
 studies = StudyCache()
 
 HISTORY_COLUMNS = (
-    Rollout.id, Rollout.study_id, Rollout.index, Rollout.theta, Rollout.state, Rollout.j_c,
-    Rollout.error, Rollout.attained,
+    Rollout.id, Rollout.study_id, Rollout.index, Rollout.generation, Rollout.theta,
+    Rollout.state, Rollout.j_c, Rollout.error, Rollout.attained,
 )  # fmt: skip
-"""What advancing needs of each rollout: Algorithm 1's history and the attained flags."""
+"""What advancing needs of each rollout: Algorithm 1's history, the attained flags and the
+last generation's number."""
 
 
 def scenario_box(study: Study) -> dict:
@@ -116,4 +117,7 @@ def advance(
     if study.state != "running":
         studies.forget(study.id)
         return []
-    return add_candidates(session, study, [(c.index, c.theta.tolist()) for c in batch])
+    generation = max((r.generation for r in rollouts), default=-1) + 1
+    return add_candidates(
+        session, study, [(c.index, c.theta.tolist()) for c in batch], generation
+    )

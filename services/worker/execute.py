@@ -17,16 +17,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from sqlalchemy import select
 
 from core.costs import CostBreakdown, CostConvention, relative_costs
 from core.scenarios.base import RolloutAborted
 from services.settings import Settings
 from services.store.db import session_scope
-from services.store.models import STUDY_ACTIVE, Rollout, Study
+from services.store.models import STUDY_ACTIVE, Study
 from services.store.replay import encode
 from services.store.rollouts import RolloutResult, claim, record
-from services.store.studies import lock_study
+from services.store.studies import lock_study, lock_study_with_original
 from services.worker.advance import advance, fail, scenario_box
 from services.worker.dispatch import Dispatcher
 from services.worker.heartbeat import Heartbeat
@@ -89,18 +88,6 @@ def scoring(study: Study) -> dict:
     return {"cost_convention": study.cost_convention, "cost_weights": study.cost_weights}
 
 
-def stored_cost(rollout: Rollout | None) -> dict | None:
-    """The cost breakdown of a stored successful rollout."""
-    if rollout is None or rollout.state != "done":
-        return None
-    return {
-        "tracking": rollout.tracking,
-        "goal": rollout.goal,
-        "energy": rollout.energy,
-        "t_end": rollout.t_end,
-    }
-
-
 def relative(cost: dict | None, reference: dict | None, study: Study) -> dict | None:
     """Costs relative to the original rollout's (eq. 13), per component, both under the
     study's convention."""
@@ -156,15 +143,12 @@ class Executor:
     def _store(self, job: Job, result: RolloutResult) -> Job | None:
         """Write the result, advance the study, claim one new rollout, queue the others."""
         with session_scope(self.url, write=True) as session:
-            study = lock_study(session, job.study_id)
-            if job.index == 0:  # the original is the reference of the relative costs
-                reference = result.cost
-            else:
-                reference = stored_cost(session.scalar(
-                    select(Rollout).where(Rollout.study_id == job.study_id, Rollout.index == 0)
-                ))  # fmt: skip
-            rollout = session.get(Rollout, job.rollout_id)
-            if not record(session, rollout, result, relative(result.cost, reference, study)):
+            study, original = lock_study_with_original(session, job.study_id)
+            # the original is the reference of the relative costs
+            reference = result.cost if job.index == 0 else original
+            stored = record(session, job.rollout_id, result,
+                            relative(result.cost, reference, study))  # fmt: skip
+            if not stored:
                 return None  # another attempt stored its result first
             new_ids = advance(session, study, self.settings.max_failures)
             mine = self._claim(session, new_ids[0]) if new_ids else None

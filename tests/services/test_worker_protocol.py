@@ -9,16 +9,18 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import Counter
+from contextlib import contextmanager
 from datetime import timedelta
 
 import numpy as np
 import pytest
-from sqlalchemy import select, update
+from sqlalchemy import event, select, update
 
 from core.solvers import make_solver
 from core.study import TCOStudy, run_study
 from services.settings import Settings
-from services.store.db import session_scope
+from services.store.db import get_engine, session_scope
 from services.store.models import Rollout, Study
 from services.store.rollouts import RolloutResult
 from services.store.studies import cancel_study, create_study, lock_study
@@ -214,6 +216,87 @@ def test_concurrent_results_advance_the_study_once(executor):
     _, rollouts = rows(executor, study_id)
     assert [r.index for r in rollouts] == list(range(15))  # one new generation, not several
     assert sum(j is not None for j in mine) == 1
+
+
+def test_a_result_raced_by_its_duplicate_is_stored_and_advanced_once(executor):
+    """Two attempts of one rollout (a re-queued one and a late worker) store at once: one
+    result is kept, the study advances once, and only the winner goes on with the next."""
+    study_id = new_study(executor, "bo", budget=6)
+    executor.start(study_id)
+    [first] = queued(executor, study_id)
+    job = claimed(executor, first)
+    barrier = threading.Barrier(2)
+    mine = []
+
+    def finish():
+        barrier.wait()
+        mine.append(executor._store(job, result(job.theta)))
+
+    threads = [threading.Thread(target=finish) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sum(j is not None for j in mine) == 1
+    _, rollouts = rows(executor, study_id)
+    assert [(r.index, r.state) for r in rollouts] == [(0, "done"), (1, "running")]
+    assert rollouts[0].rel_total == 1.0
+
+
+@pytest.mark.parametrize("solver", ["cmaes", "bo"])
+def test_each_batch_is_the_next_generation(executor, solver):
+    study_id = new_study(executor, solver, budget=22 if solver == "cmaes" else 6)
+    drive(executor, study_id)
+    _, rollouts = rows(executor, study_id)
+    generations = [r.generation for r in rollouts]
+    if solver == "bo":  # batches of one
+        assert generations == list(range(len(rollouts)))
+    else:  # the original alone, then generations of 7
+        assert generations[0] == 0 and generations == sorted(generations)
+        assert set(Counter(generations[1:]).values()) == {7}
+        assert sorted(set(generations)) == list(range(max(generations) + 1))
+
+
+@contextmanager
+def statements(url: str):
+    """The SQL statements sent on `url` meanwhile (SQLite's explicit BEGIN left out)."""
+    sent: list[str] = []
+
+    def count(_conn, _cursor, statement, *_args):
+        if not statement.startswith("BEGIN"):
+            sent.append(statement)
+
+    engine = get_engine(url)
+    event.listen(engine, "before_cursor_execute", count)
+    try:
+        yield sent
+    finally:
+        event.remove(engine, "before_cursor_execute", count)
+
+
+def batched(sent: list[str]) -> list[str]:
+    """Repeats of one statement in a row counted once: SQLite inserts a batch's rows one by
+    one, in process; PostgreSQL gets them in one INSERT."""
+    return [s for i, s in enumerate(sent) if i == 0 or s != sent[i - 1]]
+
+
+def test_storing_a_result_takes_few_round_trips(executor):
+    """A result that leaves its batch running: lock (with the original's costs), write,
+    pending check. One that completes it adds the history, the new rows, the study's update
+    and the claim of the next rollout (each one statement)."""
+    study_id = new_study(executor, budget=15)
+    executor.start(study_id)
+    [first] = queued(executor, study_id)
+    job = claimed(executor, first)
+    with statements(executor.url) as sent:
+        mine = executor._store(job, result(job.theta))  # completes the original's batch
+    assert mine is not None and len(batched(sent)) <= 7, sent
+    with statements(executor.url) as sent:
+        executor._store(mine, result(mine.theta))  # the generation's other six still run
+    assert len(sent) == 3, sent
+    with statements(executor.url) as sent:
+        assert claimed(executor, queued(executor, study_id)[0]) is not None
+    assert len(sent) == 3, sent  # the queued ids, the claim (RETURNING the row), the study
 
 
 def _age(executor, column, ids, seconds: float) -> None:
