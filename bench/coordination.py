@@ -221,7 +221,7 @@ def install(probe: Probe) -> None:
     @contextmanager
     def timed_scope(url, *, write=False):
         local = probe.local
-        local.locked_at = local.lock_wait = None
+        local.locked_at = local.lock_wait = local.asked = None
         t0, c0 = time.perf_counter(), time.thread_time()
         body_end = None
         with real_scope(url, write=write) as session:
@@ -231,17 +231,19 @@ def install(probe: Probe) -> None:
         locked_at = local.locked_at
         probe.emit(k="txn", p=probe.phase(), d=t2 - t0, cpu=time.thread_time() - c0,
                    commit=None if body_end is None else t2 - body_end,
-                   wait=local.lock_wait, hold=None if locked_at is None else t2 - locked_at)
+                   wait=local.lock_wait, hold=None if locked_at is None else t2 - locked_at,
+                   a=local.asked)  # fmt: skip
         local.locked_at = None
 
-    real_lock = execute.lock_study
+    def timed_lock(real):
+        def lock(session, study_id):
+            t0 = time.perf_counter()
+            locked = real(session, study_id)
+            probe.local.locked_at = t1 = time.perf_counter()
+            probe.local.lock_wait = t1 - t0
+            return locked
 
-    def timed_lock(session, study_id):
-        t0 = time.perf_counter()
-        study = real_lock(session, study_id)
-        probe.local.locked_at = t1 = time.perf_counter()
-        probe.local.lock_wait = t1 - t0
-        return study
+        return lock
 
     real_advance = execute.advance
 
@@ -258,6 +260,7 @@ def install(probe: Probe) -> None:
     def timed_synced(study, rollouts):
         t0, c0 = time.perf_counter(), time.thread_time()
         tco, batch = real_synced(study, rollouts)
+        probe.local.asked = study.solver
         probe.emit(k="ask", s=study.solver, d=time.perf_counter() - t0,
                    cpu=time.thread_time() - c0, n=len(batch))  # fmt: skip
         return tco, batch
@@ -273,7 +276,9 @@ def install(probe: Probe) -> None:
         execute.scenario_box = scenario_box
     execute.session_scope = timed_scope
     heartbeat_module.session_scope = timed_scope
-    execute.lock_study = timed_lock
+    execute.lock_study = timed_lock(execute.lock_study)
+    if hasattr(execute, "lock_study_with_original"):  # the store's lock since it reads less
+        execute.lock_study_with_original = timed_lock(execute.lock_study_with_original)
     execute.advance = timed_advance
     cache.synced = timed_synced
 
@@ -488,6 +493,11 @@ class Figures:
         return [e[key] for e in self.events if e["k"] == kind and e.get(key) is not None
                 and (phase is None or e.get("p") == phase or e.get("s") == phase)]
 
+    def held(self, asked: str | None) -> list[float]:
+        """Study lock hold times of stores that asked `asked`'s solver (None: no ask)."""
+        return [e["hold"] for e in self.events if e["k"] == "txn" and e.get("p") == "store"
+                and e.get("hold") is not None and e.get("a") == asked]  # fmt: skip
+
     def per_rollout(self, values) -> float:
         return sum(values) / max(self.rollouts, 1)
 
@@ -542,7 +552,8 @@ def verdict(f: Figures) -> str:
 def print_table(rows: list[Figures]) -> None:
     head = ("W | rollouts/s | offered/s | load | claim p50/p95 ms | store p50/p95 ms | "
             "advance p50/p95 | ask bo p50/p95 | ask cma p50/p95 | lock wait p95 | lock hold "
-            "p50/p95 | commits/rollout (client/pg) | statements/rollout | dominant share")
+            "p50/p95 (no ask, BO ask, CMA-ES ask) | commits/rollout (client/pg) | "
+            "statements/rollout | dominant share")
     print("\n" + head)
     for f in rows:
         stmts = sum(f.counters.get("statements", {}).values()) / max(f.rollouts, 1)
@@ -556,8 +567,9 @@ def print_table(rows: list[Figures]) -> None:
               f"{ms(pct(f.of('ask', 'bo'), .5))}/{ms(pct(f.of('ask', 'bo'), .95))} | "
               f"{ms(pct(f.of('ask', 'cmaes'), .5))}/{ms(pct(f.of('ask', 'cmaes'), .95))} | "
               f"{ms(pct(f.of('txn', 'store', 'wait'), .95))} | "
-              f"{ms(pct(f.of('txn', 'store', 'hold'), .5))}/"
-              f"{ms(pct(f.of('txn', 'store', 'hold'), .95))} | "
+              f"{ms(pct(f.held(None), .5))}/{ms(pct(f.held(None), .95))}, "
+              f"{ms(pct(f.held('bo'), .5))}/{ms(pct(f.held('bo'), .95))}, "
+              f"{ms(pct(f.held('cmaes'), .5))}/{ms(pct(f.held('cmaes'), .95))} | "
               f"{client_commits:.2f}/{f.pg_commits / max(f.rollouts, 1):.2f} | {stmts:.1f} | {top}")
     print("\nper rollout (counts and CPU seconds do not depend on the machine's other load):")
     print("W | rollouts | PG backend CPU ms | worker CPU ms (of which ask) | store txn CPU ms | "
