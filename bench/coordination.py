@@ -694,7 +694,10 @@ def run_tight(args, folder: Path, threads: int, probe: Probe) -> Figures:
         upgrade(url)
         work: queue.Queue = queue.Queue()
         settings = Settings(data_dir=folder, database_url=url)
-        simulate = stand_in(load_result(folder), 0.0)
+        stored = load_result(folder)
+        if args.no_replay:  # what keeping replays out of the database would leave
+            stored = replace(stored, replay=None)
+        simulate = stand_in(stored, 0.0)
         executor = TimedExecutor(settings, LocalDispatcher(work, probe), simulate, probe=probe)
         stop = threading.Event()
 
@@ -749,6 +752,9 @@ def main() -> None:
     parser.add_argument("--pool", default="16,0",
                         help="celery: connections per process, size,overflow (no overflow: "
                              "connections that close take their backend's CPU count along)")
+    parser.add_argument("--no-replay", action="store_true",
+                        help="tight: store results without their replay (as if replays lived "
+                             "elsewhere)")
     parser.add_argument("--real-start", action="store_true",
                         help="build each study's scenario at its start (see ENV_REAL_START)")
     args = parser.parse_args()
