@@ -532,8 +532,8 @@ def figures(label, workers, url, database, before: Snapshot, after: Snapshot, ev
     )  # fmt: skip
 
 
-def verdict(f: Figures) -> str:
-    """What bounds this row: the largest share of a simulated worker's time per rollout."""
+def verdict(f: Figures) -> tuple[str, dict[str, float], float]:
+    """What bounds this row, and where a simulated worker's time goes per rollout."""
     per = f.workers * f.window_s / max(f.rollouts, 1)  # worker-seconds per rollout
     shares = {"simulation": f.per_rollout(f.of("sim"))} if f.rollout_s else {}
     shares |= {
@@ -545,15 +545,34 @@ def verdict(f: Figures) -> str:
         "dispatch": f.per_rollout(f.of("dispatch")),
     }
     shares["outside the path (broker delivery, GIL, CPU)"] = per - sum(shares.values())
-    top = max(shares, key=shares.get)
-    return f"{top} {100 * shares[top] / per:.0f}%", shares, per
+    return saturation(f, shares, per), shares, per
+
+
+def saturation(f: Figures, shares: dict[str, float], per: float) -> str:
+    """The saturating resource, as far as the figures tell: none while the offered load is
+    met; CPU when the path's transactions take several times their own CPU time (threads
+    queue for a core or the GIL); else the largest share of a worker's time per rollout."""
+    worker_cores, pg_cores = f.worker_cpu / f.window_s, f.backend_cpu / f.window_s
+    cores = f"worker {worker_cores:.2f} cores, PG backends {pg_cores:.2f}"
+    if f.rollout_s and f.rate >= 0.9 * f.workers / f.rollout_s:
+        return f"none, offered load met ({cores})"
+    txn_wall = sum(f.of("txn", "store")) + sum(f.of("txn", "claim"))
+    txn_cpu = sum(f.of("txn", "store", "cpu")) + sum(f.of("txn", "claim", "cpu"))
+    swell = txn_wall / txn_cpu if txn_cpu else math.nan
+    if swell > 3 and pg_cores > 0.8 * (os.cpu_count() or 1):
+        return f"database CPU: transactions take {swell:.1f}x their CPU time ({cores})"
+    if swell > 3:  # the database is idle meanwhile: the workers' threads wait for a core
+        return f"worker CPU: transactions take {swell:.1f}x their CPU time ({cores})"
+    rest = {k: v for k, v in shares.items() if k != "simulation"}
+    top = max(rest, key=rest.get)
+    return f"{top}, {100 * rest[top] / per:.0f}% of a worker's time ({cores})"
 
 
 def print_table(rows: list[Figures]) -> None:
     head = ("W | rollouts/s | offered/s | load | claim p50/p95 ms | store p50/p95 ms | "
             "advance p50/p95 | ask bo p50/p95 | ask cma p50/p95 | lock wait p95 | lock hold "
             "p50/p95 (no ask, BO ask, CMA-ES ask) | commits/rollout (client/pg) | "
-            "statements/rollout | dominant share")
+            "statements/rollout | saturating")
     print("\n" + head)
     for f in rows:
         stmts = sum(f.counters.get("statements", {}).values()) / max(f.rollouts, 1)
