@@ -26,9 +26,12 @@ of the database's backends (/proc), WAL bytes (server-wide) and the bytes stored
 CPU seconds and counts per rollout do not depend on the machine's other load; rollouts per
 second do (see the load average printed beside them).
 
-Run: .venv/bin/python bench/coordination.py celery [--workers 2,8,32,64] [--procs 2]
+Run: nice -n 19 .venv/bin/python bench/coordination.py celery [--workers 2,8,32,64] [--procs 2]
          [--rollout-s 1.0] [--warmup-s 15] [--measure-s 30] [--studies-per-worker 1]
-     .venv/bin/python bench/coordination.py tight [--threads 1,4,8] [--solvers bo,cmaes]
+     nice -n 19 .venv/bin/python bench/coordination.py tight [--threads 1,4,8]
+         [--solvers bo,cmaes] [--no-replay]
+Each row gets a scratch PostgreSQL database on 127.0.0.1 (dropped after it) and a queue of
+its own on Redis database 13 (deleted after it; kombu leaves its binding keys there).
 """
 
 from __future__ import annotations
