@@ -44,6 +44,10 @@ class Settings(BaseSettings):
     max_failures: int = Field(default=10, ge=1)
     # Queued rows older than this while the broker queue is empty lost their message.
     requeue_after_s: float = Field(default=30.0, gt=0)
+    # Fair share (services.worker.schedule): worker-seconds are counted over the last
+    # fair_window_s, in whole fair_quantum_s (consumers within one quantum tie: locality).
+    fair_window_s: float = Field(default=120.0, gt=0)
+    fair_quantum_s: float = Field(default=5.0, ge=0)
 
     @property
     def db_url(self) -> str:

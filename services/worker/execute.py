@@ -1,10 +1,15 @@
-"""Running one rollout: claim its lease, simulate under a heartbeat, store the result and
-advance the study in one transaction, then hand the next rollouts to the broker.
+"""Running rollouts: a message means "a worker slot is free": the worker claims the next unit
+by the scheduling rule (services.worker.schedule), simulates it under a heartbeat, stores the
+result and advances the study in one transaction, then hands the next rollouts to the broker.
 
-The worker that completes a batch also runs the first rollout of the next one itself (its
-scenario is warm in this process and no broker round trip is needed); the others are queued.
-A rollout whose lease the reaper takes back while it runs is abandoned at the next heartbeat:
-its new attempt gives the result, and the process is free for other work.
+Messages carry an id, but the rows decide what runs: one message is sent per unit of work
+(a queued rollout, a study to start), and each message claims at most one unit, whichever
+the rule picks, so there are never fewer messages than units (a surplus one finds nothing
+and ends). The worker that completes a batch picks again itself, in the same transaction,
+preferring the study it just ran when the rule ties (its scenario is warm in this process and
+no broker round trip is needed); one message fewer is sent for the new batch. A rollout whose
+lease the reaper takes back while it runs is abandoned at the next heartbeat: its new attempt
+gives the result, and the process is free for other work.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from core.costs import CostBreakdown, CostConvention, relative_costs
 from core.scenarios.base import RolloutAborted
 from services.settings import Settings
 from services.store.db import session_scope
-from services.store.models import STUDY_ACTIVE, Rollout, Study
+from services.store.models import ROLLOUT_PENDING, STUDY_ACTIVE, Rollout, Study
 from services.store.replay import encode
 from services.store.rollouts import RolloutResult, claim, record
 from services.store.studies import lock_study
@@ -31,6 +36,7 @@ from services.worker.advance import advance, fail, scenario_box
 from services.worker.dispatch import Dispatcher
 from services.worker.heartbeat import Heartbeat
 from services.worker.scenarios import get_scenario
+from services.worker.schedule import Pick, pick
 
 log = logging.getLogger(__name__)
 
@@ -121,6 +127,8 @@ class Executor:
         self.settings = settings
         self.dispatcher = dispatcher
         self.owner = worker_id()
+        self.warm: int | None = None
+        """The study this process ran last: its scenario is warm (the rule's tie-break)."""
 
     @property
     def url(self) -> str:
@@ -128,17 +136,59 @@ class Executor:
 
     def _claim(self, session, rollout_id: int) -> Job | None:
         rollout = claim(session, rollout_id, self.owner)
-        if rollout is None:
-            return None
+        return None if rollout is None else self._job(session, rollout)
+
+    def _job(self, session, rollout: Rollout) -> Job:
         study = session.get(Study, rollout.study_id)
         return Job(rollout.id, study.id, rollout.index, study.scenario, study.params,
                    rollout.theta, scoring(study))
 
-    def run(self, rollout_id: int) -> None:
-        """Run a queued rollout, then go on with the next one this worker claimed, if any."""
-        with session_scope(self.url, write=True) as session:
-            job = self._claim(session, rollout_id)
+    def _pick(self, session, warm_study: int | None) -> Pick | None:
+        return pick(session, self.owner, warm_study, window_s=self.settings.fair_window_s,
+                    quantum_s=self.settings.fair_quantum_s)
+
+    def _from(self, picked: Pick | None, session) -> tuple[Job | None, int | None]:
+        """(job to run, study to start) of a pick."""
+        if picked is None:
+            return None, None
+        if picked.rollout is not None:
+            return self._job(session, picked.rollout), None
+        return None, picked.start
+
+    def next_job(self, warm_study: int | None = None) -> Job | None:
+        """Claim the next unit by the rule; a study to start is started here and its original
+        rollout claimed. None when there is no claimable work."""
+        while True:
+            with session_scope(self.url, write=True) as session:
+                job, start = self._from(self._pick(session, warm_study), session)
+            if start is None:
+                return job
+            job = self.start(start, run_first=True)
+            if job is not None:
+                return job
+            # the start gave no rollout (bad parameters, cancelled): the slot is still free
+
+    def run(self, rollout_id: int | None = None) -> None:
+        """A slot is free: run the next unit by the rule (the message's rollout id is only
+        the unit that caused the message), then go on with the next one this worker claimed."""
+        self.drain(self.next_job(self.warm))
+
+    def advance_or_run(self, study_id: int) -> None:
+        """A study's message: advance it if it started and stalled (the reaper's restart of
+        a study whose message was lost), else it is one more free slot."""
+        with session_scope(self.url) as session:
+            study = session.get(Study, study_id)
+            stalled = study is not None and study.state == "running" and not session.scalar(
+                select(Rollout.id).where(Rollout.study_id == study_id,
+                                         Rollout.state.in_(ROLLOUT_PENDING)).limit(1)
+            )  # fmt: skip
+        if stalled and self.start(study_id):
+            return
+        self.run()
+
+    def drain(self, job: Job | None) -> None:
         while job is not None:
+            self.warm = job.study_id
             with Heartbeat(self.url, job.rollout_id, self.owner,
                            self.settings.heartbeat_s) as beat:  # fmt: skip
                 result = simulate(job, beat.lost.is_set)
@@ -148,7 +198,9 @@ class Executor:
             job = self._store(job, result)
 
     def _store(self, job: Job, result: RolloutResult) -> Job | None:
-        """Write the result, advance the study, claim one new rollout, queue the others."""
+        """Write the result, advance the study; if that queued a new batch, pick the next
+        unit by the rule (warm: this study) and queue one message per other new rollout."""
+        start = None
         with session_scope(self.url, write=True) as session:
             study = lock_study(session, job.study_id)
             if job.index == 0:  # the original is the reference of the relative costs
@@ -161,27 +213,40 @@ class Executor:
             if not record(session, rollout, result, relative(result.cost, reference, study)):
                 return None  # another attempt stored its result first
             new_ids = advance(session, study, self.settings.max_failures)
-            mine = self._claim(session, new_ids[0]) if new_ids else None
-        self.dispatcher.rollouts(new_ids[1:] if mine else new_ids)
+            mine = None
+            if new_ids:
+                mine, start = self._from(self._pick(session, job.study_id), session)
+        picked = mine is not None or start is not None
+        self.dispatcher.rollouts(new_ids[1:] if picked else new_ids)
+        if start is not None:
+            mine = self.start(start, run_first=True) or self.next_job(job.study_id)
         return mine
 
-    def start(self, study_id: int) -> None:
-        """Start a study (first rollout: the original waypoint) or advance a stalled one."""
+    def start(self, study_id: int, run_first: bool = False) -> Job | list[int] | None:
+        """Start a study (first rollout: the original waypoint) or advance a stalled one.
+
+        Returns the new rollouts' ids, all queued with a message each; with `run_first`, the
+        claimed job of the first one instead (the others are queued), or None.
+        """
         box, problem = None, None
         with session_scope(self.url) as session:
             study = session.get(Study, study_id)
             if study is None:
-                return
+                return None
             if study.theta0 is None and study.state in STUDY_ACTIVE:
                 try:
                     box = scenario_box(study)
                 except Exception as exc:  # bad parameters: the study fails with the reason
                     problem = f"failed: invalid scenario ({type(exc).__name__}: {exc})"
+        mine = None
         with session_scope(self.url, write=True) as session:
             study = lock_study(session, study_id)
             if problem is not None:
                 if study.state in STUDY_ACTIVE and study.theta0 is None:
                     fail(study, problem)
-                return
+                return None
             new_ids = advance(session, study, self.settings.max_failures, box)
-        self.dispatcher.rollouts(new_ids)
+            if run_first and new_ids:
+                mine = self._claim(session, new_ids[0])
+        self.dispatcher.rollouts(new_ids[1:] if mine else new_ids)
+        return mine if run_first else new_ids

@@ -1,4 +1,5 @@
-"""The Celery tasks: both take an id; the rows say what to do."""
+"""The Celery tasks: both take an id, and both mean "a worker slot is free"; the rows and the
+scheduling rule (services.worker.schedule) say what runs."""
 
 from __future__ import annotations
 
@@ -22,4 +23,4 @@ def run_rollout(rollout_id: int) -> None:
 
 @app.task(name=ADVANCE_STUDY)
 def advance_study(study_id: int) -> None:
-    executor().start(study_id)
+    executor().advance_or_run(study_id)

@@ -1,0 +1,205 @@
+"""Which work a free worker slot takes next: the scheduling rule, evaluated at every pick.
+
+The rule, in one sentence: **the next unit of work comes from the consumer (a sweep, or a
+standalone study) with the highest priority, standalone studies before sweeps at equal
+priority, then the one that used the fewest worker-seconds in the last `fair_window_s`
+(counted in whole `fair_quantum_s`), the warm study's consumer winning ties; inside the
+consumer, the warm study's queued rollout first, else the oldest unit.**
+
+- A unit is a queued rollout of an active study, or a study not started yet (its start and
+  its original rollout, run by the same worker).
+- A sweep's studies share the sweep's priority (their own `priority` column is not read); a
+  standalone study has its own. Both are read from the rows at every pick, so a change while
+  the work runs applies at the next pick.
+- Worker-seconds of a consumer: the simulation time (`wall_s`) of its rollouts finished or
+  renewed within the window (their lease's last heartbeat), plus the time so far of those
+  running now. Counting in quanta makes near-equal consumers tie, so that a worker stays on
+  its warm study (scenario built, no broker round trip) where it costs at most one quantum of
+  fairness; a lone sweep keeps the old locality exactly (its consumer always ties with itself).
+- "Oldest" is the rollout's `enqueued_at` or the unstarted study's `created_at`: inside one
+  consumer the order is the broker's old FIFO.
+
+Claims are atomic: each is a conditional UPDATE of a row first locked with
+SELECT ... FOR UPDATE SKIP LOCKED on PostgreSQL (workers racing for the same row take the
+next one instead of waiting); on SQLite the caller's write transaction (BEGIN IMMEDIATE)
+already makes the pick and the claim one step of a single writer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from datetime import datetime, timedelta
+
+from sqlalchemy import func, select, update
+from sqlalchemy.orm import Session
+
+from services.store.models import STUDY_ACTIVE, Rollout, Study, Sweep
+from services.store.rollouts import claim
+from services.store.types import utcnow
+
+Key = tuple[str, int]
+"""A consumer: ("sweep", sweep id) or ("study", study id) for a standalone study."""
+
+
+def consumer_of(sweep_id: int | None, study_id: int) -> Key:
+    return ("study", study_id) if sweep_id is None else ("sweep", sweep_id)
+
+
+@dataclass
+class Consumer:
+    key: Key
+    priority: int
+    studies: set[int] = field(default_factory=set)
+    used_s: float = 0.0
+
+    @property
+    def standalone(self) -> bool:
+        return self.key[0] == "study"
+
+
+@dataclass(frozen=True)
+class Pick:
+    """A claimed unit: a rollout now running under the caller's lease, or a study whose
+    start the caller now owns (marked running; it has no rollout yet)."""
+
+    rollout: Rollout | None = None
+    start: int | None = None
+
+
+def consumers(session: Session) -> dict[Key, Consumer]:
+    """Every consumer with claimable work, with its effective priority and its studies."""
+    queued_studies = select(Rollout.study_id).where(Rollout.state == "queued").distinct()
+    rows = session.execute(
+        select(Study.id, Study.sweep_id, Study.priority, Sweep.priority)
+        .outerjoin(Sweep, Sweep.id == Study.sweep_id)
+        .where(
+            Study.state.in_(STUDY_ACTIVE),
+            (Study.state == "queued") | Study.id.in_(queued_studies),
+        )
+    )
+    found: dict[Key, Consumer] = {}
+    for study_id, sweep_id, own, of_sweep in rows:
+        key = consumer_of(sweep_id, study_id)
+        priority = own if sweep_id is None else of_sweep
+        found.setdefault(key, Consumer(key, int(priority or 0))).studies.add(study_id)
+    return found
+
+
+def usage(session: Session, window_s: float, now: datetime | None = None) -> dict[Key, float]:
+    """Worker-seconds per consumer over the last `window_s` (see the module's rule)."""
+    now = now or utcnow()
+    cutoff = now - timedelta(seconds=window_s)
+    used: dict[Key, float] = {}
+    finished = session.execute(
+        select(Study.sweep_id, Rollout.study_id, func.sum(Rollout.wall_s))
+        .join(Study, Study.id == Rollout.study_id)
+        .where(Rollout.state.in_(("done", "failed")), Rollout.heartbeat_at >= cutoff)
+        .group_by(Study.sweep_id, Rollout.study_id)
+    )
+    for sweep_id, study_id, seconds in finished:
+        key = consumer_of(sweep_id, study_id)
+        used[key] = used.get(key, 0.0) + float(seconds or 0.0)
+    running = session.execute(
+        select(Study.sweep_id, Rollout.study_id, Rollout.started_at)
+        .join(Study, Study.id == Rollout.study_id)
+        .where(Rollout.state == "running")
+    )
+    for sweep_id, study_id, started in running:
+        key = consumer_of(sweep_id, study_id)
+        elapsed = (now - started).total_seconds() if started is not None else 0.0
+        used[key] = used.get(key, 0.0) + min(max(elapsed, 0.0), window_s)
+    return used
+
+
+def ranked(
+    session: Session, warm_study: int | None, window_s: float, quantum_s: float
+) -> list[Consumer]:
+    """Consumers with claimable work, best first, by the rule."""
+    found = consumers(session)
+    if not found:
+        return []
+    for key, seconds in usage(session, window_s).items():
+        if key in found:
+            found[key].used_s = seconds
+
+    def order(c: Consumer):
+        warm = warm_study is not None and warm_study in c.studies
+        quanta = math.floor(c.used_s / quantum_s) if quantum_s > 0 else c.used_s
+        return (-c.priority, not c.standalone, quanta, not warm, c.used_s, min(c.studies))
+
+    return sorted(found.values(), key=order)
+
+
+def _oldest_rollout(session: Session, study_ids: set[int]) -> tuple[int, datetime] | None:
+    row = session.execute(
+        select(Rollout.id, Rollout.enqueued_at)
+        .where(Rollout.study_id.in_(study_ids), Rollout.state == "queued")
+        .order_by(Rollout.enqueued_at, Rollout.id)
+        .limit(1)
+        .with_for_update(skip_locked=True)
+    ).first()
+    return None if row is None else (row[0], row[1])
+
+
+def _oldest_unstarted(session: Session, study_ids: set[int]) -> tuple[int, datetime] | None:
+    row = session.execute(
+        select(Study.id, Study.created_at)
+        .where(Study.id.in_(study_ids), Study.state == "queued")
+        .order_by(Study.created_at, Study.id)
+        .limit(1)
+        .with_for_update(skip_locked=True)
+    ).first()
+    return None if row is None else (row[0], row[1])
+
+
+def _warm_rollout(session: Session, study_id: int) -> int | None:
+    return session.scalar(
+        select(Rollout.id)
+        .where(Rollout.study_id == study_id, Rollout.state == "queued")
+        .order_by(Rollout.enqueued_at, Rollout.id)
+        .limit(1)
+        .with_for_update(skip_locked=True)
+    )
+
+
+def claim_start(session: Session, study_id: int) -> bool:
+    """Take the start of a study not started yet (queued -> running, still no rollout)."""
+    result = session.execute(
+        update(Study)
+        .where(Study.id == study_id, Study.state == "queued")
+        .values(state="running", updated_at=utcnow())
+    )
+    return result.rowcount == 1
+
+
+def _claim_in(session: Session, consumer: Consumer, owner: str, warm: int | None) -> Pick | None:
+    if warm is not None and warm in consumer.studies:
+        rollout_id = _warm_rollout(session, warm)
+        if rollout_id is not None and (rollout := claim(session, rollout_id, owner)):
+            return Pick(rollout=rollout)
+    rollout = _oldest_rollout(session, consumer.studies)
+    study = _oldest_unstarted(session, consumer.studies)
+    older = study is not None and (rollout is None or rollout[1] is None or study[1] < rollout[1])
+    if older and claim_start(session, study[0]):
+        return Pick(start=study[0])
+    if rollout is not None and (claimed := claim(session, rollout[0], owner)):
+        return Pick(rollout=claimed)
+    return None
+
+
+def pick(
+    session: Session,
+    owner: str,
+    warm_study: int | None = None,
+    *,
+    window_s: float = 120.0,
+    quantum_s: float = 5.0,
+) -> Pick | None:
+    """Claim the next unit by the rule, in the caller's write transaction; None if there is
+    no claimable work. The caller commits, then runs the rollout or starts the study."""
+    for consumer in ranked(session, warm_study, window_s, quantum_s):
+        picked = _claim_in(session, consumer, owner, warm_study)
+        if picked is not None:
+            return picked
+    return None

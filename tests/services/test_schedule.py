@@ -1,0 +1,202 @@
+"""The scheduling rule on a real database (services.worker.schedule): priority, standalone
+before sweeps, fair share by recent worker-seconds, locality on ties, atomic claims."""
+
+from __future__ import annotations
+
+import threading
+from datetime import timedelta
+
+import pytest
+from sqlalchemy import select, update
+
+from services.settings import Settings
+from services.store.db import session_scope
+from services.store.models import Rollout, Study, Sweep
+from services.store.rollouts import RolloutResult, add_candidates, record
+from services.store.studies import create_study
+from services.store.types import utcnow
+from services.worker.config import make_celery
+from services.worker.dispatch import Dispatcher
+from services.worker.execute import Executor
+from services.worker.schedule import Pick, pick
+
+TARGET = [0.36, -0.23, 0.5]
+OWNER = "test:1"
+
+
+def sweep(url: str, studies: int = 2, queued: int = 3, priority: int = 0) -> list[int]:
+    """A sweep whose studies have started: each has `queued` rollouts waiting (no start)."""
+    with session_scope(url, write=True) as session:
+        row = Sweep(name="s", scenario="reaching", solvers=["cmaes"], targets={"kind": "list"},
+                    priority=priority)  # fmt: skip
+        session.add(row)
+        session.flush()
+        ids = []
+        for _ in range(studies):
+            study = new_study(session, sweep_id=row.id)
+            study.state = "running"
+            add_candidates(session, study, [(i, [0.0, -0.1, 0.5]) for i in range(queued)])
+            ids.append(study.id)
+        return ids
+
+
+def new_study(session, **fields) -> Study:
+    return create_study(session, name="t", scenario="reaching", params={"target": TARGET},
+                        solver="cmaes", solver_options={}, seed=3, budget=15, **fields)
+
+
+def standalone(url: str, queued: int = 0, priority: int = 0) -> int:
+    """A standalone study: not started (queued = 0), or running with queued rollouts."""
+    with session_scope(url, write=True) as session:
+        study = new_study(session, priority=priority)
+        if queued:
+            study.state = "running"
+            add_candidates(session, study, [(i, [0.0, -0.1, 0.5]) for i in range(queued)])
+        return study.id
+
+
+def next_pick(url: str, warm: int | None = None, quantum_s: float = 5.0) -> Pick | None:
+    with session_scope(url, write=True) as session:
+        return pick(session, OWNER, warm, quantum_s=quantum_s)
+
+
+def study_of(picked: Pick) -> int:
+    return picked.start if picked.start is not None else picked.rollout.study_id
+
+
+def sweep_of(url: str, study_id: int) -> int | None:
+    with session_scope(url) as session:
+        return session.get(Study, study_id).sweep_id
+
+
+def finish(url: str, rollout_id: int, wall_s: float) -> None:
+    """Store a result as a worker would after `wall_s` of simulation."""
+    with session_scope(url, write=True) as session:
+        record(session, session.get(Rollout, rollout_id), RolloutResult(failed=False,
+               wall_s=wall_s), None)  # fmt: skip
+
+
+def set_priority(url: str, model, row_id: int, priority: int) -> None:
+    with session_scope(url, write=True) as session:
+        session.execute(update(model).where(model.id == row_id).values(priority=priority))
+
+
+def test_a_standalone_study_takes_the_next_slot_before_a_queued_sweep(db_url):
+    sweep(db_url, studies=3)
+    study_id = standalone(db_url)  # submitted last, not started yet
+    picked = next_pick(db_url)
+    assert picked.start == study_id and picked.rollout is None
+    with session_scope(db_url) as session:
+        assert session.get(Study, study_id).state == "running"  # its start is taken
+    assert next_pick(db_url).start is None  # the start is claimed once
+
+
+def test_a_started_standalone_study_keeps_precedence_over_a_sweep(db_url):
+    members = sweep(db_url, studies=2)
+    study_id = standalone(db_url, queued=2)
+    for _ in range(2):
+        assert next_pick(db_url, warm=members[0]).rollout.study_id == study_id
+    assert next_pick(db_url).rollout.study_id in members  # then the sweep
+
+
+def test_higher_priority_first(db_url):
+    low = sweep(db_url, priority=0)
+    high = sweep(db_url, priority=3)
+    assert study_of(next_pick(db_url, warm=low[0])) in high
+    below = standalone(db_url, queued=1, priority=-1)  # below the sweeps despite standalone
+    assert study_of(next_pick(db_url)) in high
+    set_priority(db_url, Sweep, sweep_of(db_url, high[0]), -5)
+    assert study_of(next_pick(db_url)) in low
+    set_priority(db_url, Study, below, 0)  # standalone before a sweep at equal priority
+    assert study_of(next_pick(db_url)) == below
+
+
+def test_a_priority_change_applies_at_the_next_pick(db_url):
+    first = sweep(db_url)
+    second = sweep(db_url)
+    assert study_of(next_pick(db_url)) in first  # equal: the older consumer
+    set_priority(db_url, Sweep, sweep_of(db_url, second[0]), 1)  # while both run
+    assert study_of(next_pick(db_url, warm=first[0])) in second
+    set_priority(db_url, Sweep, sweep_of(db_url, second[0]), 0)
+    set_priority(db_url, Sweep, sweep_of(db_url, first[0]), 2)
+    assert study_of(next_pick(db_url, warm=second[0])) in first
+
+
+def test_two_equal_sweeps_share_the_workers(db_url):
+    a = sweep(db_url, studies=2, queued=8)
+    sweep(db_url, studies=2, queued=8)
+    taken, warm = [], None
+    for _ in range(12):  # one worker; each rollout costs 6 s, more than a quantum (5 s)
+        picked = next_pick(db_url, warm)
+        warm = picked.rollout.study_id
+        taken.append("a" if warm in a else "b")
+        finish(db_url, picked.rollout.id, wall_s=6.0)
+    # Each sweep gets every other slot's worth of time; equals tie, so the worker stays on
+    # the sweep it is on for a second rollout (locality) and the lead changes hands.
+    assert taken == ["a", "b"] + ["b", "a", "a", "b"] * 2 + ["b", "a"]
+
+
+def test_fair_share_counts_running_rollouts(db_url):
+    """A rollout of one sweep has run for 20 s: the free slot goes to the other sweep."""
+    a = sweep(db_url, queued=4)
+    b = sweep(db_url, queued=4)
+    with session_scope(db_url, write=True) as session:
+        rollout_id = session.scalar(select(Rollout.id).where(Rollout.study_id == a[0]).limit(1))
+        started = utcnow() - timedelta(seconds=20)
+        session.execute(update(Rollout).where(Rollout.id == rollout_id).values(
+            state="running", lease_owner="other:2", started_at=started, heartbeat_at=started))
+    assert study_of(next_pick(db_url, warm=a[0])) in b
+
+
+def test_locality_is_kept_on_ties(db_url):
+    a = sweep(db_url, studies=2)
+    b = sweep(db_url, studies=2)
+    # No work done yet: the sweeps tie, the warm study (of the younger sweep) wins.
+    assert next_pick(db_url, warm=b[1]).rollout.study_id == b[1]
+    # Inside one consumer, the warm study before the older rollouts of its sibling.
+    assert next_pick(db_url, warm=a[1]).rollout.study_id == a[1]
+    # Within one quantum of used time the tie holds; beyond it, fairness wins.
+    picked = next_pick(db_url, warm=a[1])
+    finish(db_url, picked.rollout.id, wall_s=3.0)
+    assert next_pick(db_url, warm=a[1]).rollout.study_id == a[1]
+    assert next_pick(db_url, warm=a[1], quantum_s=1.0).rollout.study_id in b
+
+
+def test_concurrent_picks_claim_distinct_rollouts(db_url):
+    sweep(db_url, studies=2, queued=4)
+    barrier = threading.Barrier(4)
+    got = []
+
+    def take():
+        barrier.wait()
+        got.append(next_pick(db_url).rollout.id)
+
+    threads = [threading.Thread(target=take) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(set(got)) == 4
+    with session_scope(db_url) as session:
+        states = session.scalars(select(Rollout.state).where(Rollout.id.in_(got)))
+        assert set(states) == {"running"}
+
+
+@pytest.fixture
+def executor(db_url, tmp_path):
+    settings = Settings(data_dir=tmp_path, database_url=db_url)
+    return Executor(settings, Dispatcher(make_celery(settings)))
+
+
+def test_the_worker_starts_a_standalone_study_before_the_sweep_work(executor):
+    """Through the worker: a free slot starts the standalone study (its scenario's box) and
+    claims its original rollout, ahead of the sweep's queued rollouts."""
+    members = sweep(executor.url, studies=2)
+    study_id = standalone(executor.url)
+    job = executor.next_job(warm_study=members[0])
+    assert job.study_id == study_id and job.index == 0
+    with session_scope(executor.url) as session:
+        study = session.get(Study, study_id)
+        assert study.state == "running" and study.theta0 == job.theta
+        assert session.get(Rollout, job.rollout_id).state == "running"
+    assert executor.next_job().study_id in members
