@@ -1,15 +1,16 @@
-"""Running rollouts: a message means "a worker slot is free": the worker claims the next unit
-by the scheduling rule (services.worker.schedule), simulates it under a heartbeat, stores the
-result and advances the study in one transaction, then hands the next rollouts to the broker.
+"""Running rollouts: a message names a unit of work (a queued rollout, a study to start) and
+means "a worker slot is free": the worker claims the next unit by the scheduling rule
+(services.worker.schedule), simulates it under a heartbeat, stores the result and advances
+the study in one transaction, then hands the next rollouts to the broker.
 
-Messages carry an id, but the rows decide what runs: one message is sent per unit of work
-(a queued rollout, a study to start), and each message claims at most one unit, whichever
-the rule picks, so there are never fewer messages than units (a surplus one finds nothing
-and ends). The worker that completes a batch picks again itself, in the same transaction,
-preferring the study it just ran when the rule ties (its scenario is warm in this process and
-no broker round trip is needed); one message fewer is sent for the new batch. A rollout whose
-lease the reaper takes back while it runs is abandoned at the next heartbeat: its new attempt
-gives the result, and the process is free for other work.
+Every waiting unit has a message. A message whose unit still waits claims the rule's pick;
+if that is another unit, the passed-over one gets its message back, and the picked one's own
+message, when it comes, finds its unit taken and ends, like a redelivered message. The worker
+that completes a batch picks again itself, in the same transaction, preferring the study it
+just ran when the rule ties (its scenario is warm in this process and no broker round trip is
+needed); the new rollouts it did not take are queued. A rollout whose lease the reaper takes
+back while it runs is abandoned at the next heartbeat: its new attempt gives the result, and
+the process is free for other work.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from services.worker.advance import advance, fail, scenario_box
 from services.worker.dispatch import Dispatcher
 from services.worker.heartbeat import Heartbeat
 from services.worker.scenarios import get_scenario
-from services.worker.schedule import Pick, pick
+from services.worker.schedule import Pick, Unit, pick, waiting
 
 log = logging.getLogger(__name__)
 
@@ -155,12 +156,23 @@ class Executor:
             return self._job(session, picked.rollout), None
         return None, picked.start
 
-    def next_job(self, warm_study: int | None = None) -> Job | None:
+    def next_job(self, warm_study: int | None = None, owed: Unit | None = None) -> Job | None:
         """Claim the next unit by the rule; a study to start is started here and its original
-        rollout claimed. None when there is no claimable work."""
+        rollout claimed. None when there is no claimable work.
+
+        `owed`: the unit of the message being handled. A message whose unit no longer waits
+        (a redelivery, or a pick for another message took it) claims nothing; one whose unit
+        the rule passes over gives that unit its message back.
+        """
         while True:
             with session_scope(self.url, write=True) as session:
-                job, start = self._from(self._pick(session, warm_study), session)
+                if owed is not None and not waiting(session, owed):
+                    return None
+                picked = self._pick(session, warm_study)
+                job, start = self._from(picked, session)
+            if owed is not None and (picked is None or picked.unit != owed):
+                self._send([owed])
+            owed = None
             if start is None:
                 return job
             job = self.start(start, run_first=True)
@@ -168,23 +180,30 @@ class Executor:
                 return job
             # the start gave no rollout (bad parameters, cancelled): the slot is still free
 
-    def run(self, rollout_id: int | None = None) -> None:
-        """A slot is free: run the next unit by the rule (the message's rollout id is only
-        the unit that caused the message), then go on with the next one this worker claimed."""
-        self.drain(self.next_job(self.warm))
+    def _send(self, units: list[Unit]) -> None:
+        self.dispatcher.rollouts([i for kind, i in units if kind == "rollout"])
+        self.dispatcher.studies([i for kind, i in units if kind == "study"])
+
+    def run(self, rollout_id: int) -> None:
+        """A rollout's message: if it still waits, a slot is free: run the next unit by the
+        rule, then go on with the next one this worker claimed."""
+        self.drain(self.next_job(self.warm, owed=("rollout", rollout_id)))
 
     def advance_or_run(self, study_id: int) -> None:
-        """A study's message: advance it if it started and stalled (the reaper's restart of
-        a study whose message was lost), else it is one more free slot."""
+        """A study's message: if it has not started, a slot is free (as in :meth:`run`); if
+        it started and stalled (the reaper's restart of a study whose message was lost),
+        advance it."""
         with session_scope(self.url) as session:
             study = session.get(Study, study_id)
-            stalled = study is not None and study.state == "running" and not session.scalar(
-                select(Rollout.id).where(Rollout.study_id == study_id,
-                                         Rollout.state.in_(ROLLOUT_PENDING)).limit(1)
-            )  # fmt: skip
-        if stalled and self.start(study_id):
-            return
-        self.run()
+            if study is None:
+                return
+            state = study.state
+            pending = session.scalar(select(Rollout.id).where(
+                Rollout.study_id == study_id, Rollout.state.in_(ROLLOUT_PENDING)).limit(1))
+        if state == "queued":
+            self.drain(self.next_job(self.warm, owed=("study", study_id)))
+        elif state == "running" and pending is None:
+            self.start(study_id)
 
     def drain(self, job: Job | None) -> None:
         while job is not None:
@@ -199,7 +218,7 @@ class Executor:
 
     def _store(self, job: Job, result: RolloutResult) -> Job | None:
         """Write the result, advance the study; if that queued a new batch, pick the next
-        unit by the rule (warm: this study) and queue one message per other new rollout."""
+        unit by the rule (warm: this study) and queue a message for each other new rollout."""
         start = None
         with session_scope(self.url, write=True) as session:
             study = lock_study(session, job.study_id)
@@ -213,11 +232,10 @@ class Executor:
             if not record(session, rollout, result, relative(result.cost, reference, study)):
                 return None  # another attempt stored its result first
             new_ids = advance(session, study, self.settings.max_failures)
-            mine = None
-            if new_ids:
-                mine, start = self._from(self._pick(session, job.study_id), session)
-        picked = mine is not None or start is not None
-        self.dispatcher.rollouts(new_ids[1:] if picked else new_ids)
+            picked = self._pick(session, job.study_id) if new_ids else None
+            mine, start = self._from(picked, session)
+        taken = picked.unit if picked is not None else None
+        self.dispatcher.rollouts([i for i in new_ids if ("rollout", i) != taken])
         if start is not None:
             mine = self.start(start, run_first=True) or self.next_job(job.study_id)
         return mine

@@ -58,6 +58,11 @@ class Consumer:
         return self.key[0] == "study"
 
 
+Unit = tuple[str, int]
+"""A unit of work, as its message names it: ("rollout", rollout id) or ("study", study id)
+for the start of a study."""
+
+
 @dataclass(frozen=True)
 class Pick:
     """A claimed unit: a rollout now running under the caller's lease, or a study whose
@@ -65,6 +70,23 @@ class Pick:
 
     rollout: Rollout | None = None
     start: int | None = None
+
+    @property
+    def unit(self) -> Unit:
+        return ("rollout", self.rollout.id) if self.rollout is not None else ("study", self.start)
+
+
+def waiting(session: Session, unit: Unit) -> bool:
+    """Whether a unit can still be claimed: a queued rollout of an active study, or a study
+    not started yet."""
+    kind, row_id = unit
+    if kind == "study":
+        return session.scalar(select(Study.state).where(Study.id == row_id)) == "queued"
+    return session.scalar(
+        select(Rollout.id)
+        .join(Study, Study.id == Rollout.study_id)
+        .where(Rollout.id == row_id, Rollout.state == "queued", Study.state.in_(STUDY_ACTIVE))
+    ) is not None
 
 
 def consumers(session: Session) -> dict[Key, Consumer]:
