@@ -200,3 +200,18 @@ def test_the_worker_starts_a_standalone_study_before_the_sweep_work(executor):
         assert study.state == "running" and study.theta0 == job.theta
         assert session.get(Rollout, job.rollout_id).state == "running"
     assert executor.next_job().study_id in members
+
+
+def test_a_passed_over_unit_gets_its_message_back(executor):
+    """A sweep rollout's message, when a standalone study is waiting, starts the study; the
+    rollout is queued again on the broker; the message's redelivery then claims nothing."""
+    [member] = sweep(executor.url, studies=1, queued=1)
+    with session_scope(executor.url) as session:
+        rollout_id = session.scalar(select(Rollout.id).where(Rollout.study_id == member))
+    study_id = standalone(executor.url, queued=1)
+    before = executor.dispatcher.queue_size()
+    job = executor.next_job(owed=("rollout", rollout_id))
+    assert job.study_id == study_id
+    assert executor.dispatcher.queue_size() == before + 1  # the sweep rollout's message
+    assert executor.next_job().rollout_id == rollout_id
+    assert executor.next_job(owed=("rollout", rollout_id)) is None  # taken: nothing to claim
