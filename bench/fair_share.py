@@ -4,7 +4,7 @@
    studies are submitted one after another (each once the previous one has started and
    10 s have passed); the figure is the time from a study's creation (its POST) to its first
    rollout's start, both database timestamps. The sweep is cancelled once the five are in.
-2. sweeps: two equal sweeps (20 random targets x bo, cmaes each, other seeds) are submitted
+2. sweeps: two equal sweeps (the same 20 random targets x bo, cmaes, same seeds) are submitted
    together; the completed rollouts of each are counted every 30 s; the figure is the ratio
    of the two counts gained after the first minute (goal: within 10 %).
 3. walltime: one small sweep (N random targets x bo, cmaes) runs alone to its end; run the
@@ -64,6 +64,12 @@ def completed(url: str, study_ids: list[int]) -> int:
             Rollout.study_id.in_(study_ids), Rollout.state.in_(("done", "failed")))) or 0
 
 
+def worker_seconds(url: str, study_ids: list[int]) -> float:
+    with session_scope(url) as session:
+        return session.scalar(select(func.sum(Rollout.wall_s)).where(
+            Rollout.study_id.in_(study_ids), Rollout.state.in_(("done", "failed")))) or 0.0
+
+
 def part_latency(kind: str) -> None:
     with deployment(kind, 2) as (settings, api):
         wait_done(api, f"/studies/{api.post('/studies', WARM)['id']}")
@@ -89,9 +95,11 @@ def part_latency(kind: str) -> None:
 def part_sweeps(kind: str, duration_s: float) -> None:
     with deployment(kind, 2) as (settings, api):
         wait_done(api, f"/studies/{api.post('/studies', WARM)['id']}")
-        sweeps = [api.post("/sweeps", {"targets": {"random": 20, "seed": seed},
-                                       "solvers": ["bo", "cmaes"], "seed": seed})
-                  for seed in (11, 12)]  # fmt: skip
+        # Equal sweeps (the same targets and seeds): the same work, rollout for rollout, so
+        # that equal worker time is equal counts of completed rollouts.
+        sweeps = [api.post("/sweeps", {"targets": {"random": 20, "seed": 11},
+                                       "solvers": ["bo", "cmaes"], "seed": 11})
+                  for _ in range(2)]  # fmt: skip
         url, t0 = settings.db_url, time.monotonic()
         samples = []
         while (t := time.monotonic() - t0) < duration_s:
@@ -106,8 +114,10 @@ def part_sweeps(kind: str, duration_s: float) -> None:
         base = next(c for t, c in samples if t >= 60)
         gained = [counts[i] - base[i] for i in range(2)]
         ratio = min(gained) / max(gained) if max(gained) else float("nan")
+        seconds = [worker_seconds(url, s["study_ids"]) for s in sweeps]
         print(f"two sweeps: after the first minute {gained[0]} / {gained[1]} rollouts "
-              f"completed (ratio {ratio:.3f}) over {samples[-1][0] - 60:.0f} s ({load()})")
+              f"completed (ratio {ratio:.3f}) over {samples[-1][0] - 60:.0f} s; simulation "
+              f"time of all their rollouts {seconds[0]:.0f} / {seconds[1]:.0f} s ({load()})")
 
 
 def part_walltime(kind: str, targets: int) -> None:
