@@ -1,10 +1,16 @@
-"""Running one rollout: claim its lease, simulate under a heartbeat, store the result and
-advance the study in one transaction, then hand the next rollouts to the broker.
+"""Running rollouts: a message names a unit of work (a queued rollout, a study to start) and
+means "a worker slot is free": the worker claims the next unit by the scheduling rule
+(services.worker.schedule), simulates it under a heartbeat, stores the result and advances
+the study in one transaction, then hands the next rollouts to the broker.
 
-The worker that completes a batch also runs the first rollout of the next one itself (its
-scenario is warm in this process and no broker round trip is needed); the others are queued.
-A rollout whose lease the reaper takes back while it runs is abandoned at the next heartbeat:
-its new attempt gives the result, and the process is free for other work.
+Every waiting unit has a message. A message whose unit still waits claims the rule's pick;
+if that is another unit, the passed-over one gets its message back, and the picked one's own
+message, when it comes, finds its unit taken and ends, like a redelivered message. The worker
+that completes a batch picks again itself, in the same transaction, preferring the study it
+just ran when the rule ties (its scenario is warm in this process and no broker round trip is
+needed); the new rollouts it did not take are queued. A rollout whose lease the reaper takes
+back while it runs is abandoned at the next heartbeat: its new attempt gives the result, and
+the process is free for other work.
 """
 
 from __future__ import annotations
@@ -17,12 +23,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from sqlalchemy import select
 
 from core.costs import CostBreakdown, CostConvention, relative_costs
 from core.scenarios.base import RolloutAborted
 from services.settings import Settings
 from services.store.db import session_scope
-from services.store.models import STUDY_ACTIVE, Study
+from services.store.models import ROLLOUT_PENDING, STUDY_ACTIVE, Rollout, Study
 from services.store.replay import encode
 from services.store.rollouts import RolloutResult, claim, record
 from services.store.studies import lock_study, lock_study_with_original
@@ -30,6 +37,7 @@ from services.worker.advance import advance, fail, scenario_box
 from services.worker.dispatch import Dispatcher
 from services.worker.heartbeat import Heartbeat
 from services.worker.scenarios import get_scenario
+from services.worker.schedule import Pick, Unit, pick, waiting
 
 log = logging.getLogger(__name__)
 
@@ -114,6 +122,8 @@ class Executor:
         self.dispatcher = dispatcher
         self.simulate = simulate
         self.owner = worker_id()
+        self.warm: int | None = None
+        """The study this process ran last: its scenario is warm (the rule's tie-break)."""
 
     @property
     def url(self) -> str:
@@ -121,17 +131,77 @@ class Executor:
 
     def _claim(self, session, rollout_id: int) -> Job | None:
         rollout = claim(session, rollout_id, self.owner)
-        if rollout is None:
-            return None
+        return None if rollout is None else self._job(session, rollout)
+
+    def _job(self, session, rollout: Rollout) -> Job:
         study = session.get(Study, rollout.study_id)
         return Job(rollout.id, study.id, rollout.index, study.scenario, study.params,
                    rollout.theta, scoring(study))
 
+    def _pick(self, session, warm_study: int | None) -> Pick | None:
+        return pick(session, self.owner, warm_study, window_s=self.settings.fair_window_s,
+                    quantum_s=self.settings.fair_quantum_s)
+
+    def _from(self, picked: Pick | None, session) -> tuple[Job | None, int | None]:
+        """(job to run, study to start) of a pick."""
+        if picked is None:
+            return None, None
+        if picked.rollout is not None:
+            return self._job(session, picked.rollout), None
+        return None, picked.start
+
+    def next_job(self, warm_study: int | None = None, owed: Unit | None = None) -> Job | None:
+        """Claim the next unit by the rule; a study to start is started here and its original
+        rollout claimed. None when there is no claimable work.
+
+        `owed`: the unit of the message being handled. A message whose unit no longer waits
+        (a redelivery, or a pick for another message took it) claims nothing; one whose unit
+        the rule passes over gives that unit its message back.
+        """
+        while True:
+            with session_scope(self.url, write=True) as session:
+                if owed is not None and not waiting(session, owed):
+                    return None
+                picked = self._pick(session, warm_study)
+                job, start = self._from(picked, session)
+            if owed is not None and (picked is None or picked.unit != owed):
+                self._send([owed])
+            owed = None
+            if start is None:
+                return job
+            job = self.start(start, run_first=True)
+            if job is not None:
+                return job
+            # the start gave no rollout (bad parameters, cancelled): the slot is still free
+
+    def _send(self, units: list[Unit]) -> None:
+        self.dispatcher.rollouts([i for kind, i in units if kind == "rollout"])
+        self.dispatcher.studies([i for kind, i in units if kind == "study"])
+
     def run(self, rollout_id: int) -> None:
-        """Run a queued rollout, then go on with the next one this worker claimed, if any."""
-        with session_scope(self.url, write=True) as session:
-            job = self._claim(session, rollout_id)
+        """A rollout's message: if it still waits, a slot is free: run the next unit by the
+        rule, then go on with the next one this worker claimed."""
+        self.drain(self.next_job(self.warm, owed=("rollout", rollout_id)))
+
+    def advance_or_run(self, study_id: int) -> None:
+        """A study's message: if it has not started, a slot is free (as in :meth:`run`); if
+        it started and stalled (the reaper's restart of a study whose message was lost),
+        advance it."""
+        with session_scope(self.url) as session:
+            study = session.get(Study, study_id)
+            if study is None:
+                return
+            state = study.state
+            pending = session.scalar(select(Rollout.id).where(
+                Rollout.study_id == study_id, Rollout.state.in_(ROLLOUT_PENDING)).limit(1))
+        if state == "queued":
+            self.drain(self.next_job(self.warm, owed=("study", study_id)))
+        elif state == "running" and pending is None:
+            self.start(study_id)
+
+    def drain(self, job: Job | None) -> None:
         while job is not None:
+            self.warm = job.study_id
             with Heartbeat(self.url, job.rollout_id, self.owner,
                            self.settings.heartbeat_s) as beat:  # fmt: skip
                 result = self.simulate(job, beat.lost.is_set)
@@ -141,7 +211,9 @@ class Executor:
             job = self._store(job, result)
 
     def _store(self, job: Job, result: RolloutResult) -> Job | None:
-        """Write the result, advance the study, claim one new rollout, queue the others."""
+        """Write the result, advance the study; if that queued a new batch, pick the next
+        unit by the rule (warm: this study) and queue a message for each other new rollout."""
+        start = None
         with session_scope(self.url, write=True) as session:
             study, original = lock_study_with_original(session, job.study_id)
             # the original is the reference of the relative costs
@@ -151,27 +223,39 @@ class Executor:
             if not stored:
                 return None  # another attempt stored its result first
             new_ids = advance(session, study, self.settings.max_failures)
-            mine = self._claim(session, new_ids[0]) if new_ids else None
-        self.dispatcher.rollouts(new_ids[1:] if mine else new_ids)
+            picked = self._pick(session, job.study_id) if new_ids else None
+            mine, start = self._from(picked, session)
+        taken = picked.unit if picked is not None else None
+        self.dispatcher.rollouts([i for i in new_ids if ("rollout", i) != taken])
+        if start is not None:
+            mine = self.start(start, run_first=True) or self.next_job(job.study_id)
         return mine
 
-    def start(self, study_id: int) -> None:
-        """Start a study (first rollout: the original waypoint) or advance a stalled one."""
+    def start(self, study_id: int, run_first: bool = False) -> Job | list[int] | None:
+        """Start a study (first rollout: the original waypoint) or advance a stalled one.
+
+        Returns the new rollouts' ids, all queued with a message each; with `run_first`, the
+        claimed job of the first one instead (the others are queued), or None.
+        """
         box, problem = None, None
         with session_scope(self.url) as session:
             study = session.get(Study, study_id)
             if study is None:
-                return
+                return None
             if study.theta0 is None and study.state in STUDY_ACTIVE:
                 try:
                     box = scenario_box(study)
                 except Exception as exc:  # bad parameters: the study fails with the reason
                     problem = f"failed: invalid scenario ({type(exc).__name__}: {exc})"
+        mine = None
         with session_scope(self.url, write=True) as session:
             study = lock_study(session, study_id)
             if problem is not None:
                 if study.state in STUDY_ACTIVE and study.theta0 is None:
                     fail(study, problem)
-                return
+                return None
             new_ids = advance(session, study, self.settings.max_failures, box)
-        self.dispatcher.rollouts(new_ids)
+            if run_first and new_ids:
+                mine = self._claim(session, new_ids[0])
+        self.dispatcher.rollouts(new_ids[1:] if mine else new_ids)
+        return mine if run_first else new_ids
