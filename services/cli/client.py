@@ -129,6 +129,13 @@ def cmd_priority(args) -> int:
     return 0
 
 
+def cmd_cancel(args) -> int:
+    kind, path = ("sweep", "sweeps") if args.sweep else ("study", "studies")
+    item = Api(args.api).post(f"/{path}/{args.id}/cancel")
+    print(f"{kind} {item['id']} (owner {item['owner']}): {item['state']}")
+    return 0
+
+
 def cmd_export(args) -> int:
     response = Api(args.api).request(
         "GET", f"/sweeps/{args.sweep_id}/export", params={"format": args.format}
@@ -188,6 +195,12 @@ def register(subparsers) -> None:
     p.add_argument("--sweep", action="store_true", help="ID is a sweep (and all its studies)")
     _common(p)
     p.set_defaults(func=cmd_priority)
+
+    p = subparsers.add_parser("cancel", help="stop a study or a sweep: no new rollouts")
+    p.add_argument("id", type=int)
+    p.add_argument("--sweep", action="store_true", help="ID is a sweep (all its studies)")
+    _common(p)
+    p.set_defaults(func=cmd_cancel)
 
     p = subparsers.add_parser("export", help="one row per study of a sweep (csv or json)")
     p.add_argument("sweep_id", type=int)

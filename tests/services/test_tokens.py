@@ -389,6 +389,24 @@ def test_status_and_priority_commands_show_owners(api, tokens, capsys, monkeypat
     assert "priority" in capsys.readouterr().err
 
 
+def test_cancel_command_follows_the_ownership_rules(api, tokens, capsys, monkeypatch):
+    study = submit_study(api, tokens["alice"])
+    sweep = submit_sweep(api, tokens["bob"])
+    who = {"token": tokens["bob"]}
+    monkeypatch.setattr(cli_client, "Api", lambda _url=None: _ApiOn(api, who["token"]))
+    assert main(["cancel", str(study["id"])]) == 2  # alice's
+    assert "403" in capsys.readouterr().err
+    assert api.get(f"/studies/{study['id']}").json()["state"] == "queued"
+    assert main(["cancel", "--sweep", str(sweep["id"])]) == 0
+    assert capsys.readouterr().out.strip() == f"sweep {sweep['id']} (owner bob): cancelled"
+    assert {api.get(f"/studies/{i}").json()["state"] for i in sweep["study_ids"]} == {"cancelled"}
+    who["token"] = tokens["alice"]
+    assert main(["cancel", str(study["id"])]) == 0
+    assert capsys.readouterr().out.strip() == f"study {study['id']} (owner alice): cancelled"
+    assert main(["cancel", str(study["id"])]) == 2  # already finished
+    assert "409" in capsys.readouterr().err
+
+
 def test_the_dashboard_panels_show_owner_and_priority(api, tokens):
     from services.dashboard.reader import Reader
     from services.dashboard.study_panel import study_summary
