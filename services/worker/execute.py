@@ -6,9 +6,10 @@ the study in one transaction, then hands the next rollouts to the broker.
 Every waiting unit has a message. A message whose unit still waits claims the rule's pick;
 if that is another unit, the passed-over one gets its message back, and the picked one's own
 message, when it comes, finds its unit taken and ends, like a redelivered message. The worker
-that completes a batch picks again itself, in the same transaction, preferring the study it
-just ran when the rule ties (its scenario is warm in this process and no broker round trip is
-needed); the new rollouts it did not take are queued. A rollout whose lease the reaper takes
+that completes a batch picks again itself, in the same transaction, taking the new batch's
+first rollout when the rule ties (its scenario is warm in this process and no broker round
+trip is needed); the new rollouts it did not take are queued. Since a message's own unit also
+wins ties, a lone sweep never re-sends a message. A rollout whose lease the reaper takes
 back while it runs is abandoned at the next heartbeat: its new attempt gives the result, and
 the process is free for other work.
 """
@@ -37,7 +38,7 @@ from services.worker.advance import advance, fail, scenario_box
 from services.worker.dispatch import Dispatcher
 from services.worker.heartbeat import Heartbeat
 from services.worker.scenarios import get_scenario
-from services.worker.schedule import Pick, Unit, pick, waiting
+from services.worker.schedule import Held, Pick, Unit, pick, waiting
 
 log = logging.getLogger(__name__)
 
@@ -138,9 +139,10 @@ class Executor:
         return Job(rollout.id, study.id, rollout.index, study.scenario, study.params,
                    rollout.theta, scoring(study))
 
-    def _pick(self, session, warm_study: int | None) -> Pick | None:
-        return pick(session, self.owner, warm_study, window_s=self.settings.fair_window_s,
-                    quantum_s=self.settings.fair_quantum_s)
+    def _pick(self, session, warm_study: int | None, held: Held | None = None) -> Pick | None:
+        return pick(session, self.owner, warm_study, held=held,
+                    window_s=self.settings.fair_window_s,
+                    quantum_s=self.settings.fair_quantum_s)  # fmt: skip
 
     def _from(self, picked: Pick | None, session) -> tuple[Job | None, int | None]:
         """(job to run, study to start) of a pick."""
@@ -155,14 +157,18 @@ class Executor:
         rollout claimed. None when there is no claimable work.
 
         `owed`: the unit of the message being handled. A message whose unit no longer waits
-        (a redelivery, or a pick for another message took it) claims nothing; one whose unit
-        the rule passes over gives that unit its message back.
+        (a redelivery, or a pick for another message took it) claims nothing; its unit is
+        taken when its consumer ties with the rule's best (always inside one sweep); one whose
+        unit the rule passes over gives that unit its message back.
         """
         while True:
             with session_scope(self.url, write=True) as session:
-                if owed is not None and not waiting(session, owed):
-                    return None
-                picked = self._pick(session, warm_study)
+                held = None
+                if owed is not None:
+                    if (study := waiting(session, owed)) is None:
+                        return None
+                    held = Held(owed, study)
+                picked = self._pick(session, warm_study, held)
                 job, start = self._from(picked, session)
             if owed is not None and (picked is None or picked.unit != owed):
                 self._send([owed])
@@ -223,7 +229,8 @@ class Executor:
             if not stored:
                 return None  # another attempt stored its result first
             new_ids = advance(session, study, self.settings.max_failures)
-            picked = self._pick(session, job.study_id) if new_ids else None
+            held = Held(("rollout", new_ids[0]), study) if new_ids else None
+            picked = self._pick(session, job.study_id, held) if new_ids else None
             mine, start = self._from(picked, session)
         taken = picked.unit if picked is not None else None
         self.dispatcher.rollouts([i for i in new_ids if ("rollout", i) != taken])

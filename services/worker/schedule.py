@@ -3,19 +3,25 @@
 The rule, in one sentence: **the next unit of work comes from the consumer (a sweep, or a
 standalone study) with the highest priority, standalone studies before sweeps at equal
 priority, then the one that used the fewest worker-seconds in the last `fair_window_s`
-(counted in whole `fair_quantum_s`), the warm study's consumer winning ties; inside the
-consumer, the warm study's queued rollout first, else the oldest unit.**
+(counted in whole `fair_quantum_s`); among consumers that tie on all three, the held unit's
+consumer, else the warm study's; inside the consumer, the held unit, else the warm study's
+queued rollout, else the oldest unit.**
 
 - A unit is a queued rollout of an active study, or a study not started yet (its start and
   its original rollout, run by the same worker).
+- The held unit is the one the caller already owns a reason to run: its message's unit, or
+  the first rollout of the batch its store just queued. Taking it on a tie costs no
+  fairness and saves the broker a message: a unit passed over gets its message back and the
+  taken unit's own message later arrives for nothing. So inside one consumer (a lone sweep)
+  a message always runs its own unit, as the FIFO broker did before the rule.
 - A sweep's studies share the sweep's priority (their own `priority` column is not read); a
   standalone study has its own. Both are read from the rows at every pick, so a change while
   the work runs applies at the next pick.
 - Worker-seconds of a consumer: the simulation time (`wall_s`) of its rollouts finished or
   renewed within the window (their lease's last heartbeat), plus the time so far of those
   running now. Counting in quanta makes near-equal consumers tie, so that a worker stays on
-  its warm study (scenario built, no broker round trip) where it costs at most one quantum of
-  fairness; a lone sweep keeps the old locality exactly (its consumer always ties with itself).
+  its unit or its warm study where it costs at most one quantum of fairness. Usage is read
+  only when it decides something: when two consumers or more share the best priority class.
 - "Oldest" is the rollout's `enqueued_at` or the unstarted study's `created_at`: inside one
   consumer the order is the broker's old FIFO.
 
@@ -28,10 +34,12 @@ already makes the pick and the claim one step of a single writer.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
+from itertools import groupby
 
-from sqlalchemy import func, select, update
+from sqlalchemy import Float, func, null, select, type_coerce, union_all, update
 from sqlalchemy.orm import Session
 
 from services.store.models import STUDY_ACTIVE, Rollout, Study, Sweep
@@ -64,6 +72,19 @@ for the start of a study."""
 
 
 @dataclass(frozen=True)
+class Held:
+    """The unit a pick takes when its consumer ties with the best (see the module's rule):
+    the unit of the message being handled, or the first rollout of the batch just queued."""
+
+    unit: Unit
+    study: Study
+
+    @property
+    def consumer(self) -> Key:
+        return consumer_of(self.study.sweep_id, self.study.id)
+
+
+@dataclass(frozen=True)
 class Pick:
     """A claimed unit: a rollout now running under the caller's lease, or a study whose
     start the caller now owns (marked running; it has no rollout yet)."""
@@ -76,17 +97,17 @@ class Pick:
         return ("rollout", self.rollout.id) if self.rollout is not None else ("study", self.start)
 
 
-def waiting(session: Session, unit: Unit) -> bool:
-    """Whether a unit can still be claimed: a queued rollout of an active study, or a study
-    not started yet."""
+def waiting(session: Session, unit: Unit) -> Study | None:
+    """The study of a unit that can still be claimed (a queued rollout of an active study,
+    or a study not started yet), else None. One statement; the study is the session's."""
     kind, row_id = unit
     if kind == "study":
-        return session.scalar(select(Study.state).where(Study.id == row_id)) == "queued"
+        return session.scalar(select(Study).where(Study.id == row_id, Study.state == "queued"))
     return session.scalar(
-        select(Rollout.id)
-        .join(Study, Study.id == Rollout.study_id)
+        select(Study)
+        .join(Rollout, Rollout.study_id == Study.id)
         .where(Rollout.id == row_id, Rollout.state == "queued", Study.state.in_(STUDY_ACTIVE))
-    ) is not None
+    )
 
 
 def consumers(session: Session) -> dict[Key, Consumer]:
@@ -109,48 +130,61 @@ def consumers(session: Session) -> dict[Key, Consumer]:
 
 
 def usage(session: Session, window_s: float, now: datetime | None = None) -> dict[Key, float]:
-    """Worker-seconds per consumer over the last `window_s` (see the module's rule)."""
+    """Worker-seconds per consumer over the last `window_s` (see the module's rule), in one
+    statement: the finished rollouts' summed time per study, and each running rollout's
+    start."""
     now = now or utcnow()
     cutoff = now - timedelta(seconds=window_s)
-    used: dict[Key, float] = {}
-    finished = session.execute(
-        select(Study.sweep_id, Rollout.study_id, func.sum(Rollout.wall_s))
+    finished = (
+        select(Study.sweep_id, Rollout.study_id, func.sum(Rollout.wall_s).label("seconds"),
+               type_coerce(null(), Rollout.started_at.type).label("started"))
         .join(Study, Study.id == Rollout.study_id)
         .where(Rollout.state.in_(("done", "failed")), Rollout.heartbeat_at >= cutoff)
         .group_by(Study.sweep_id, Rollout.study_id)
-    )
-    for sweep_id, study_id, seconds in finished:
-        key = consumer_of(sweep_id, study_id)
-        used[key] = used.get(key, 0.0) + float(seconds or 0.0)
-    running = session.execute(
-        select(Study.sweep_id, Rollout.study_id, Rollout.started_at)
+    )  # fmt: skip
+    running = (
+        select(Study.sweep_id, Rollout.study_id, type_coerce(null(), Float), Rollout.started_at)
         .join(Study, Study.id == Rollout.study_id)
         .where(Rollout.state == "running")
     )
-    for sweep_id, study_id, started in running:
+    used: dict[Key, float] = {}
+    for sweep_id, study_id, seconds, started in session.execute(union_all(finished, running)):
         key = consumer_of(sweep_id, study_id)
-        elapsed = (now - started).total_seconds() if started is not None else 0.0
-        used[key] = used.get(key, 0.0) + min(max(elapsed, 0.0), window_s)
+        if started is not None:
+            seconds = min(max((now - started).total_seconds(), 0.0), window_s)
+        used[key] = used.get(key, 0.0) + float(seconds or 0.0)
     return used
 
 
 def ranked(
-    session: Session, warm_study: int | None, window_s: float, quantum_s: float
-) -> list[Consumer]:
-    """Consumers with claimable work, best first, by the rule."""
+    session: Session,
+    warm_study: int | None,
+    window_s: float,
+    quantum_s: float,
+    held: Key | None = None,
+) -> Iterator[Consumer]:
+    """Consumers with claimable work, best first, by the rule. Lazy: the usage statement runs
+    only on reaching a priority class (priority, standalone or not) of two consumers or more,
+    so a lone sweep, or a single consumer above the rest, costs one statement."""
     found = consumers(session)
-    if not found:
-        return []
-    for key, seconds in usage(session, window_s).items():
-        if key in found:
-            found[key].used_s = seconds
+    used: dict[Key, float] | None = None
+
+    def priority_class(c: Consumer):
+        return (-c.priority, not c.standalone)
 
     def order(c: Consumer):
         warm = warm_study is not None and warm_study in c.studies
         quanta = math.floor(c.used_s / quantum_s) if quantum_s > 0 else c.used_s
-        return (-c.priority, not c.standalone, quanta, not warm, c.used_s, min(c.studies))
+        return (quanta, c.key != held, not warm, c.used_s, min(c.studies))
 
-    return sorted(found.values(), key=order)
+    for _, members in groupby(sorted(found.values(), key=priority_class), key=priority_class):
+        members = list(members)
+        if len(members) > 1:
+            if used is None:
+                used = usage(session, window_s)
+            for c in members:
+                c.used_s = used.get(c.key, 0.0)
+        yield from sorted(members, key=order)
 
 
 def _oldest_rollout(session: Session, study_ids: set[int]) -> tuple[int, datetime] | None:
@@ -195,6 +229,14 @@ def claim_start(session: Session, study_id: int) -> bool:
     return result.rowcount == 1
 
 
+def _claim_unit(session: Session, unit: Unit, owner: str) -> Pick | None:
+    kind, row_id = unit
+    if kind == "study":
+        return Pick(start=row_id) if claim_start(session, row_id) else None
+    rollout = claim(session, row_id, owner)
+    return None if rollout is None else Pick(rollout=rollout)
+
+
 def _claim_in(session: Session, consumer: Consumer, owner: str, warm: int | None) -> Pick | None:
     if warm is not None and warm in consumer.studies:
         rollout_id = _warm_rollout(session, warm)
@@ -215,12 +257,19 @@ def pick(
     owner: str,
     warm_study: int | None = None,
     *,
+    held: Held | None = None,
     window_s: float = 120.0,
     quantum_s: float = 5.0,
 ) -> Pick | None:
     """Claim the next unit by the rule, in the caller's write transaction; None if there is
-    no claimable work. The caller commits, then runs the rollout or starts the study."""
-    for consumer in ranked(session, warm_study, window_s, quantum_s):
+    no claimable work. The caller commits, then runs the rollout or starts the study.
+
+    `held`: the caller's own unit, taken when its consumer ties with the best (one claim
+    statement, no search)."""
+    key = held.consumer if held is not None else None
+    for consumer in ranked(session, warm_study, window_s, quantum_s, key):
+        if consumer.key == key and (picked := _claim_unit(session, held.unit, owner)):
+            return picked
         picked = _claim_in(session, consumer, owner, warm_study)
         if picked is not None:
             return picked

@@ -7,10 +7,10 @@ import threading
 from datetime import timedelta
 
 import pytest
-from sqlalchemy import select, update
+from sqlalchemy import event, select, update
 
 from services.settings import Settings
-from services.store.db import session_scope
+from services.store.db import get_engine, session_scope
 from services.store.models import Rollout, Study, Sweep
 from services.store.rollouts import RolloutResult, add_candidates, record
 from services.store.studies import create_study
@@ -215,3 +215,58 @@ def test_a_passed_over_unit_gets_its_message_back(executor):
     assert executor.dispatcher.queue_size() == before + 1  # the sweep rollout's message
     assert executor.next_job().rollout_id == rollout_id
     assert executor.next_job(owed=("rollout", rollout_id)) is None  # taken: nothing to claim
+
+
+def rollouts_of(url: str, study_id: int) -> list[int]:
+    with session_scope(url) as session:
+        return list(session.scalars(select(Rollout.id).where(
+            Rollout.study_id == study_id, Rollout.state == "queued").order_by(Rollout.id)))
+
+
+def test_inside_one_sweep_a_message_runs_its_own_unit(executor):
+    """The warm study has queued rollouts, the message names its sibling's: the message's own
+    unit is taken (its consumer ties with itself) and no message is sent again."""
+    first, second = sweep(executor.url, studies=2, queued=3)
+    own = rollouts_of(executor.url, second)[-1]  # not the oldest either
+    before = executor.dispatcher.queue_size()
+    job = executor.next_job(warm_study=first, owed=("rollout", own))
+    assert job.rollout_id == own
+    assert executor.dispatcher.queue_size() == before
+
+
+def test_a_message_of_a_sweep_within_a_quantum_runs_its_own_unit(executor):
+    """Between sweeps, the message's consumer wins a tie (within one quantum), even against
+    the warm study's; beyond a quantum the sweep behind gets the slot."""
+    a = sweep(executor.url, queued=3)
+    b = sweep(executor.url, queued=3)
+    first = next_pick(executor.url, warm=a[0]).rollout.id  # a's, claimed as a worker does
+    finish(executor.url, first, wall_s=3.0)
+    own = rollouts_of(executor.url, a[1])[0]
+    assert executor.next_job(warm_study=b[0], owed=("rollout", own)).rollout_id == own
+    finish(executor.url, own, wall_s=3.0)  # a: 6 s, one quantum ahead of b
+    own = rollouts_of(executor.url, a[1])[0]
+    before = executor.dispatcher.queue_size()
+    assert executor.next_job(warm_study=a[1], owed=("rollout", own)).study_id in b
+    assert executor.dispatcher.queue_size() == before + 1  # the passed-over unit's message
+
+
+def test_a_lone_consumer_is_picked_without_reading_usage(executor):
+    """One consumer with waiting work: the message's pick is three statements (its unit's
+    study, the waiting work, the claim); no usage statement."""
+    first, second = sweep(executor.url, studies=2, queued=2)
+    own = rollouts_of(executor.url, second)[0]
+    sent: list[str] = []
+
+    def count(_conn, _cursor, statement, *_args):
+        if not statement.startswith("BEGIN"):
+            sent.append(statement)
+
+    engine = get_engine(executor.url)
+    event.listen(engine, "before_cursor_execute", count)
+    try:
+        job = executor.next_job(warm_study=first, owed=("rollout", own))
+    finally:
+        event.remove(engine, "before_cursor_execute", count)
+    assert job.rollout_id == own
+    assert len(sent) == 3, sent
+    assert not any("sum(rollouts.wall_s)" in s for s in sent)

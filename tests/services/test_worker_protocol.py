@@ -283,15 +283,15 @@ def batched(sent: list[str]) -> list[str]:
 def test_storing_a_result_takes_few_round_trips(executor):
     """A result that leaves its batch running: lock (with the original's costs), write,
     pending check. One that completes it adds the history, the new rows, the study's update,
-    the fair-share pick (the waiting work with its priorities, worker time of finished and of
-    running rollouts in the window, the picked unit's rollout) and its claim: 11 in all."""
+    the fair-share pick (the waiting work with its priorities; no usage statement with one
+    consumer) and the claim of the new batch's first rollout: 8 in all."""
     study_id = new_study(executor, budget=15)
     executor.start(study_id)
     [first] = queued(executor, study_id)
     job = claimed(executor, first)
     with statements(executor.url) as sent:
         mine = executor._store(job, result(job.theta))  # completes the original's batch
-    assert mine is not None and len(batched(sent)) <= 11, sent
+    assert mine is not None and len(batched(sent)) <= 8, sent
     with statements(executor.url) as sent:
         executor._store(mine, result(mine.theta))  # the generation's other six still run
     assert len(sent) == 3, sent
