@@ -20,8 +20,8 @@ queued rollout, else the oldest unit.**
 - Worker-seconds of a consumer: the simulation time (`wall_s`) of its rollouts finished or
   renewed within the window (their lease's last heartbeat), plus the time so far of those
   running now. Counting in quanta makes near-equal consumers tie, so that a worker stays on
-  its unit or its warm study where it costs at most one quantum of fairness. Usage is read
-  only when it decides something: when two consumers or more share the best priority class.
+  its unit or its warm study where it costs at most one quantum of fairness. The waiting
+  work, the priorities and the usage are read in one statement.
 - "Oldest" is the rollout's `enqueued_at` or the unstarted study's `created_at`: inside one
   consumer the order is the broker's old FIFO.
 
@@ -34,12 +34,21 @@ already makes the pick and the claim one step of a single writer.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
-from itertools import groupby
 
-from sqlalchemy import Float, func, null, select, type_coerce, union_all, update
+from sqlalchemy import (
+    Float,
+    Integer,
+    Select,
+    cast,
+    func,
+    literal_column,
+    null,
+    select,
+    union_all,
+    update,
+)
 from sqlalchemy.orm import Session
 
 from services.store.models import STUDY_ACTIVE, Rollout, Study, Sweep
@@ -110,50 +119,74 @@ def waiting(session: Session, unit: Unit) -> Study | None:
     )
 
 
-def consumers(session: Session) -> dict[Key, Consumer]:
-    """Every consumer with claimable work, with its effective priority and its studies."""
+def _none(type_):
+    """A typed NULL: PostgreSQL types a UNION's columns pairwise, and NULL alone is text."""
+    return cast(null(), type_)
+
+
+def _waiting_work() -> Select:
+    """Every active study with claimable work: not started, or with a queued rollout."""
     queued_studies = select(Rollout.study_id).where(Rollout.state == "queued").distinct()
-    rows = session.execute(
-        select(Study.id, Study.sweep_id, Study.priority, Sweep.priority)
+    return (
+        select(literal_column("'work'"), Study.id, Study.sweep_id, Study.priority,
+               Sweep.priority, _none(Float()), _none(Rollout.started_at.type))
         .outerjoin(Sweep, Sweep.id == Study.sweep_id)
         .where(
             Study.state.in_(STUDY_ACTIVE),
             (Study.state == "queued") | Study.id.in_(queued_studies),
         )
-    )
-    found: dict[Key, Consumer] = {}
-    for study_id, sweep_id, own, of_sweep in rows:
-        key = consumer_of(sweep_id, study_id)
-        priority = own if sweep_id is None else of_sweep
-        found.setdefault(key, Consumer(key, int(priority or 0))).studies.add(study_id)
-    return found
+    )  # fmt: skip
 
 
-def usage(session: Session, window_s: float, now: datetime | None = None) -> dict[Key, float]:
-    """Worker-seconds per consumer over the last `window_s` (see the module's rule), in one
-    statement: the finished rollouts' summed time per study, and each running rollout's
-    start."""
-    now = now or utcnow()
-    cutoff = now - timedelta(seconds=window_s)
+def _recent_time(cutoff: datetime) -> tuple[Select, Select]:
+    """Per study, the summed time of its rollouts finished or renewed since `cutoff`; and
+    each running rollout's start."""
     finished = (
-        select(Study.sweep_id, Rollout.study_id, func.sum(Rollout.wall_s).label("seconds"),
-               type_coerce(null(), Rollout.started_at.type).label("started"))
+        select(literal_column("'finished'"), Rollout.study_id, Study.sweep_id,
+               _none(Integer()), _none(Integer()), func.sum(Rollout.wall_s),
+               _none(Rollout.started_at.type))
         .join(Study, Study.id == Rollout.study_id)
         .where(Rollout.state.in_(("done", "failed")), Rollout.heartbeat_at >= cutoff)
-        .group_by(Study.sweep_id, Rollout.study_id)
+        .group_by(Rollout.study_id, Study.sweep_id)
     )  # fmt: skip
     running = (
-        select(Study.sweep_id, Rollout.study_id, type_coerce(null(), Float), Rollout.started_at)
+        select(literal_column("'running'"), Rollout.study_id, Study.sweep_id,
+               _none(Integer()), _none(Integer()), _none(Float()), Rollout.started_at)
         .join(Study, Study.id == Rollout.study_id)
         .where(Rollout.state == "running")
-    )
+    )  # fmt: skip
+    return finished, running
+
+
+def _add_time(used: dict[Key, float], key: Key, seconds, started, now, window_s) -> None:
+    if started is not None:
+        seconds = min(max((now - started).total_seconds(), 0.0), window_s)
+    used[key] = used.get(key, 0.0) + float(seconds or 0.0)
+
+
+def consumers(
+    session: Session, window_s: float | None = None, now: datetime | None = None
+) -> dict[Key, Consumer]:
+    """Every consumer with claimable work, with its effective priority and its studies; with
+    `window_s`, also its worker-seconds over that window (see the module's rule). One
+    statement either way."""
+    now = now or utcnow()
+    statement = _waiting_work()
+    if window_s is not None:
+        statement = union_all(statement, *_recent_time(now - timedelta(seconds=window_s)))
+    found: dict[Key, Consumer] = {}
     used: dict[Key, float] = {}
-    for sweep_id, study_id, seconds, started in session.execute(union_all(finished, running)):
+    for kind, study_id, sweep_id, own, of_sweep, seconds, started in session.execute(statement):
         key = consumer_of(sweep_id, study_id)
-        if started is not None:
-            seconds = min(max((now - started).total_seconds(), 0.0), window_s)
-        used[key] = used.get(key, 0.0) + float(seconds or 0.0)
-    return used
+        if kind == "work":
+            priority = own if sweep_id is None else of_sweep
+            found.setdefault(key, Consumer(key, int(priority or 0))).studies.add(study_id)
+        else:
+            _add_time(used, key, seconds, started, now, window_s)
+    for key, seconds in used.items():
+        if key in found:
+            found[key].used_s = seconds
+    return found
 
 
 def ranked(
@@ -162,29 +195,16 @@ def ranked(
     window_s: float,
     quantum_s: float,
     held: Key | None = None,
-) -> Iterator[Consumer]:
-    """Consumers with claimable work, best first, by the rule. Lazy: the usage statement runs
-    only on reaching a priority class (priority, standalone or not) of two consumers or more,
-    so a lone sweep, or a single consumer above the rest, costs one statement."""
-    found = consumers(session)
-    used: dict[Key, float] | None = None
-
-    def priority_class(c: Consumer):
-        return (-c.priority, not c.standalone)
+) -> list[Consumer]:
+    """Consumers with claimable work, best first, by the rule (one statement)."""
 
     def order(c: Consumer):
         warm = warm_study is not None and warm_study in c.studies
         quanta = math.floor(c.used_s / quantum_s) if quantum_s > 0 else c.used_s
-        return (quanta, c.key != held, not warm, c.used_s, min(c.studies))
+        return (-c.priority, not c.standalone, quanta, c.key != held, not warm, c.used_s,
+                min(c.studies))  # fmt: skip
 
-    for _, members in groupby(sorted(found.values(), key=priority_class), key=priority_class):
-        members = list(members)
-        if len(members) > 1:
-            if used is None:
-                used = usage(session, window_s)
-            for c in members:
-                c.used_s = used.get(c.key, 0.0)
-        yield from sorted(members, key=order)
+    return sorted(consumers(session, window_s).values(), key=order)
 
 
 def _oldest_rollout(session: Session, study_ids: set[int]) -> tuple[int, datetime] | None:

@@ -250,11 +250,13 @@ def test_a_message_of_a_sweep_within_a_quantum_runs_its_own_unit(executor):
     assert executor.dispatcher.queue_size() == before + 1  # the passed-over unit's message
 
 
-def test_a_lone_consumer_is_picked_without_reading_usage(executor):
-    """One consumer with waiting work: the message's pick is three statements (its unit's
-    study, the waiting work, the claim); no usage statement."""
-    first, second = sweep(executor.url, studies=2, queued=2)
-    own = rollouts_of(executor.url, second)[0]
+def test_a_message_pick_takes_three_statements(executor):
+    """The message's unit's study, the waiting work with its priorities and usage (one
+    statement), the claim of the message's own unit."""
+    a = sweep(executor.url, studies=2, queued=2)
+    b = sweep(executor.url, studies=1, queued=2)
+    finish(executor.url, next_pick(executor.url, warm=b[0]).rollout.id, wall_s=2.0)
+    own = rollouts_of(executor.url, a[1])[0]
     sent: list[str] = []
 
     def count(_conn, _cursor, statement, *_args):
@@ -264,9 +266,8 @@ def test_a_lone_consumer_is_picked_without_reading_usage(executor):
     engine = get_engine(executor.url)
     event.listen(engine, "before_cursor_execute", count)
     try:
-        job = executor.next_job(warm_study=first, owed=("rollout", own))
+        job = executor.next_job(warm_study=a[0], owed=("rollout", own))
     finally:
         event.remove(engine, "before_cursor_execute", count)
     assert job.rollout_id == own
     assert len(sent) == 3, sent
-    assert not any("sum(rollouts.wall_s)" in s for s in sent)

@@ -283,8 +283,8 @@ def batched(sent: list[str]) -> list[str]:
 def test_storing_a_result_takes_few_round_trips(executor):
     """A result that leaves its batch running: lock (with the original's costs), write,
     pending check. One that completes it adds the history, the new rows, the study's update,
-    the fair-share pick (the waiting work with its priorities; no usage statement with one
-    consumer) and the claim of the new batch's first rollout: 8 in all."""
+    the fair-share pick (the waiting work with its priorities and recent usage, one
+    statement) and the claim of the new batch's first rollout: 8 in all."""
     study_id = new_study(executor, budget=15)
     executor.start(study_id)
     [first] = queued(executor, study_id)
