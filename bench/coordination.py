@@ -328,9 +328,9 @@ class TimedExecutor(execute.Executor):
         with self.probe.phased("store"):
             return super()._store(job, result)
 
-    def start(self, study_id: int) -> None:
+    def start(self, study_id: int, run_first: bool = False):
         with self.probe.phased("start"):
-            super().start(study_id)
+            return super().start(study_id, run_first)
 
 
 _worker_app = None
