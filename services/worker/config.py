@@ -28,8 +28,14 @@ def broker_options(settings: Settings) -> dict:
     return {"visibility_timeout": 600}
 
 
+FILESYSTEM_TRANSPORT = "services.worker.fs_transport:Transport"
+"""The filesystem broker, with puts a consumer can never see half-written."""
+
+
 def make_celery(settings: Settings) -> Celery:
     app = Celery("tcopt", broker=settings.broker, include=["services.worker.tasks"])
+    if settings.broker.startswith("filesystem"):
+        app.conf.broker_transport = FILESYSTEM_TRANSPORT
     app.conf.update(
         broker_transport_options=broker_options(settings),
         broker_connection_retry_on_startup=True,
