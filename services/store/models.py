@@ -45,7 +45,21 @@ class Base(DeclarativeBase):
     type_annotation_map = {dict[str, Any]: JSON, list[Any]: JSON, datetime: UTCDateTime}
 
 
-class Sweep(Base):
+class Submission:
+    """What sweeps and studies both carry: how j_c combines the cost terms
+    (core.costs.CostConvention: "paper", eq. 12, or "original", the authors' code) with the
+    weight of each term used; who submitted it (a token's name, or ADMIN); its scheduling
+    priority (higher first, changeable while it runs). A sweep's apply to all its studies."""
+
+    cost_convention: Mapped[str] = mapped_column(String(16), default=DEFAULT_CONVENTION,
+                                                 server_default="paper")
+    cost_weights: Mapped[dict[str, Any]] = mapped_column(default=lambda: dict(DEFAULT_WEIGHTS),
+                                                         server_default=EQ12_WEIGHTS)
+    owner: Mapped[str] = mapped_column(String(64), default=ADMIN, server_default=ADMIN)
+    priority: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
+
+
+class Sweep(Submission, Base):
     """One study per target and solver, submitted together and summarised together."""
 
     __tablename__ = "sweeps"
@@ -56,21 +70,12 @@ class Sweep(Base):
     solvers: Mapped[list[Any]]
     # How the targets were chosen: {"kind": "original"|"random"|"list", ...}.
     targets: Mapped[dict[str, Any]]
-    # How every study of the sweep scores its rollouts (core.costs.CostConvention).
-    cost_convention: Mapped[str] = mapped_column(String(16), default=DEFAULT_CONVENTION,
-                                                 server_default="paper")
-    cost_weights: Mapped[dict[str, Any]] = mapped_column(default=lambda: dict(DEFAULT_WEIGHTS),
-                                                         server_default=EQ12_WEIGHTS)
-    # Who submitted it (a token's name, or ADMIN) and its scheduling priority (higher first;
-    # changeable while it runs).
-    owner: Mapped[str] = mapped_column(String(64), default=ADMIN, server_default=ADMIN)
-    priority: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
     studies: Mapped[list[Study]] = relationship(back_populates="sweep")
 
 
-class Study(Base):
+class Study(Submission, Base):
     """One TCO run (Algorithm 1) for one scenario instance and one solver."""
 
     __tablename__ = "studies"
@@ -85,16 +90,6 @@ class Study(Base):
     solver: Mapped[str] = mapped_column(String(16))
     solver_options: Mapped[dict[str, Any]]
     seed: Mapped[int] = mapped_column(Integer)
-    # How j_c combines the cost terms (core.costs.CostConvention): "paper" (eq. 12) or
-    # "original" (the authors' code), and the weight of each term used.
-    cost_convention: Mapped[str] = mapped_column(String(16), default=DEFAULT_CONVENTION,
-                                                 server_default="paper")
-    cost_weights: Mapped[dict[str, Any]] = mapped_column(default=lambda: dict(DEFAULT_WEIGHTS),
-                                                         server_default=EQ12_WEIGHTS)
-    # Who submitted it (a token's name, or ADMIN) and its scheduling priority (higher first;
-    # changeable while it runs).
-    owner: Mapped[str] = mapped_column(String(64), default=ADMIN, server_default=ADMIN)
-    priority: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     # Requested budget (None: the scenario's default, resolved when the study starts).
     budget: Mapped[int | None]
     # Box of theta and the original waypoint: requested, or the scenario's, fixed at start.

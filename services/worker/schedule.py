@@ -207,22 +207,15 @@ def ranked(
     return sorted(consumers(session, window_s).values(), key=order)
 
 
-def _oldest_rollout(session: Session, study_ids: set[int]) -> tuple[int, datetime] | None:
+def _oldest_queued(session: Session, id_column, study_column, time_column,
+                  study_ids: set[int]) -> tuple[int, datetime] | None:
+    """(id, time) of the oldest queued row among the studies': a rollout or an unstarted
+    study (their tables share `state`)."""
+    table = id_column.class_
     row = session.execute(
-        select(Rollout.id, Rollout.enqueued_at)
-        .where(Rollout.study_id.in_(study_ids), Rollout.state == "queued")
-        .order_by(Rollout.enqueued_at, Rollout.id)
-        .limit(1)
-        .with_for_update(skip_locked=True)
-    ).first()
-    return None if row is None else (row[0], row[1])
-
-
-def _oldest_unstarted(session: Session, study_ids: set[int]) -> tuple[int, datetime] | None:
-    row = session.execute(
-        select(Study.id, Study.created_at)
-        .where(Study.id.in_(study_ids), Study.state == "queued")
-        .order_by(Study.created_at, Study.id)
+        select(id_column, time_column)
+        .where(study_column.in_(study_ids), table.state == "queued")
+        .order_by(time_column, id_column)
         .limit(1)
         .with_for_update(skip_locked=True)
     ).first()
@@ -262,8 +255,9 @@ def _claim_in(session: Session, consumer: Consumer, owner: str, warm: int | None
         rollout_id = _warm_rollout(session, warm)
         if rollout_id is not None and (rollout := claim(session, rollout_id, owner)):
             return Pick(rollout=rollout)
-    rollout = _oldest_rollout(session, consumer.studies)
-    study = _oldest_unstarted(session, consumer.studies)
+    rollout = _oldest_queued(session, Rollout.id, Rollout.study_id, Rollout.enqueued_at,
+                             consumer.studies)
+    study = _oldest_queued(session, Study.id, Study.id, Study.created_at, consumer.studies)
     older = study is not None and (rollout is None or rollout[1] is None or study[1] < rollout[1])
     if older and claim_start(session, study[0]):
         return Pick(start=study[0])
