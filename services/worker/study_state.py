@@ -9,6 +9,7 @@ checking each stored theta against the one the study asks, as `TCOStudy.rebuild`
 from __future__ import annotations
 
 from collections import OrderedDict
+from datetime import datetime
 
 import numpy as np
 
@@ -61,7 +62,7 @@ class StudyCache:
 
     def __init__(self, capacity: int = CAPACITY):
         self.capacity = capacity
-        self._studies: OrderedDict[int, TCOStudy] = OrderedDict()
+        self._studies: OrderedDict[int, tuple[datetime, TCOStudy]] = OrderedDict()
 
     def synced(self, study: Study, rollouts: list[Rollout]) -> tuple[TCOStudy, list[Candidate]]:
         """The study told every finished rollout, and its next batch ([] when done).
@@ -69,12 +70,13 @@ class StudyCache:
         A cached study told something the rows do not hold (a rolled-back write) is dropped.
         """
         finished = finished_of(rollouts)
-        tco = self._studies.pop(study.id, None)
-        if tco is None or not {e.index for e in tco.history} <= finished.keys():
+        born, tco = self._studies.pop(study.id, (None, None))
+        if (tco is None or born != study.created_at  # another database's study of this id
+                or not {e.index for e in tco.history} <= finished.keys()):
             tco = fresh_study(study)
         told = {e.index for e in tco.history}
         batch = catch_up(tco, {i: v for i, v in finished.items() if i not in told})
-        self._studies[study.id] = tco
+        self._studies[study.id] = (study.created_at, tco)
         while len(self._studies) > self.capacity:
             self._studies.popitem(last=False)
         return tco, batch
