@@ -18,14 +18,14 @@ SCENARIO_PARAMS = {"reaching": ("target", "com_goal"), "standing": ("support", "
 
 def register(subparsers) -> None:
     sim = subparsers.add_parser("simulate", help="run one rollout and print its summary")
-    sim.add_argument("scenario", help="balance, reaching or standing")
+    sim.add_argument("scenario", nargs="?", help="balance, reaching or standing (or --spec)")
     _scenario_args(sim)
-    sim.add_argument("--theta", nargs=3, type=float, metavar=("X", "Y", "Z"),
+    sim.add_argument("--theta", nargs="+", type=_number, metavar="X",
                      help="the decision variable (default: the scenario's original waypoint)")
     sim.set_defaults(func=_guarded(simulate))
 
     opt = subparsers.add_parser("optimize", help="optimize a waypoint by rollouts (Algorithm 1)")
-    opt.add_argument("scenario", help="reaching or standing")
+    opt.add_argument("scenario", nargs="?", help="reaching or standing (or --spec)")
     _scenario_args(opt)
     opt.add_argument("--solver", default="bo", help="bo or cmaes")
     opt.add_argument("--seed", type=int, default=0)
@@ -43,11 +43,26 @@ def register(subparsers) -> None:
     bench.add_argument("--repeats", type=int, default=3, help="runs; the best is reported")
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(func=_guarded(run_bench))
-    for parser in (sim, opt, bench):
+
+    spec = subparsers.add_parser("spec", help="scenario specs: export a built-in, check a file")
+    actions = spec.add_subparsers(dest="action", required=True)
+    export = actions.add_parser("export", help="write a built-in scenario as a spec (YAML)")
+    export.add_argument("builtin", choices=["reaching", "standing"])
+    export.add_argument("--target", nargs=3, type=_number, metavar=("X", "Y", "Z"),
+                        help="reaching: the hand target (default: the reference target)")
+    export.add_argument("--support", action="store_true", help="standing: the forearm support")
+    export.add_argument("--json", action="store_true", help="JSON instead of YAML")
+    export.set_defaults(func=_guarded(spec_export))
+    check = actions.add_parser("check", help="validate a spec file; print theta's parameters")
+    check.add_argument("file")
+    check.set_defaults(func=_guarded(spec_check))
+    for parser in (sim, opt, bench, spec, export, check):
         _one_line_errors(parser)
 
 
 def _scenario_args(parser) -> None:
+    parser.add_argument("--spec", metavar="FILE", help="a scenario spec (YAML or JSON) "
+                        "instead of a built-in scenario")
     parser.add_argument("--target", nargs=3, type=_number, metavar=("X", "Y", "Z"),
                         help="reach target, left-sole frame (m)")
     parser.add_argument("--com-goal", nargs=3, type=_number, metavar=("X", "Y", "Z"))
@@ -55,7 +70,7 @@ def _scenario_args(parser) -> None:
     parser.add_argument("--support", action="store_true", help="5.23 N on each forearm")
     parser.add_argument("--duration", type=float, default=10.0, help="balance duration (s)")
     parser.add_argument("--control-rate", type=int, default=None, help="Hz, 100 to 1000")
-    parser.add_argument("--controller", default="weighted_qp",
+    parser.add_argument("--controller", default=None,
                         help="weighted_qp (default) or momentum (the seed's section 2)")
     parser.add_argument("--cost-convention", default=None,
                         help="original (default: the authors' code, whose costs gave the "
@@ -112,11 +127,22 @@ def _guarded(command):
 def make_from_args(args):
     from core.scenarios import SCENARIOS, make_scenario
 
-    if args.scenario not in SCENARIOS:
+    if args.spec is not None:
+        if args.scenario is not None:
+            raise ValueError(f"give a scenario ({args.scenario}) or --spec, not both")
+        from core.scenarios.spec import read_spec_file
+
+        return make_scenario("spec", spec=read_spec_file(args.spec),
+                             control_rate=args.control_rate, controller=args.controller,
+                             cost_convention=args.cost_convention,
+                             cost_weights=args.cost_weights)
+    if args.scenario is None:
+        raise ValueError("name a scenario (balance, reaching, standing) or give --spec FILE")
+    if args.scenario not in SCENARIOS or args.scenario == "spec":
         raise ValueError(f"unknown scenario {args.scenario!r}; choose one of {sorted(SCENARIOS)}")
     from core.costs import DEFAULT_CONVENTION
 
-    params = {"control_rate": args.control_rate, "controller": args.controller,
+    params = {"control_rate": args.control_rate, "controller": args.controller or "weighted_qp",
               "cost_convention": args.cost_convention or DEFAULT_CONVENTION,
               "cost_weights": args.cost_weights}
     for name in SCENARIO_PARAMS[args.scenario]:
@@ -143,8 +169,9 @@ def human_summary(s: dict) -> str:
     outcome = f"fell at {s['fall_time']:.2f} s" if s["fell"] else "balanced"
     parts = [f"{s['scenario']}: {outcome}, t_end {s['t_end']:.2f} s"]
     if "attained" in s:
+        error = s.get("hand_error_final", s.get("finish_error_final"))
         parts.append(f"target {'attained' if s['attained'] else 'missed'} "
-                     f"(hand error {100 * s['hand_error_final']:.1f} cm)")
+                     f"(error {100 * error:.1f} cm)")
     if "com_drift_max" in s:
         parts.append(f"CoM drift {1000 * s['com_drift_max']:.1f} mm")
     if "stood" in s:
@@ -163,7 +190,7 @@ def optimize(args) -> int:
     from core.solvers import make_solver
     from core.study import TCOStudy, run_study
 
-    if args.scenario not in ("reaching", "standing"):
+    if args.spec is None and args.scenario not in ("reaching", "standing"):
         raise ValueError(f"optimize works on reaching or standing, not {args.scenario!r}")
     scenario = make_from_args(args)
     options = {} if args.bo_preset is None else {"preset": args.bo_preset}
@@ -186,7 +213,7 @@ def optimize(args) -> int:
     result = run_study(study, evaluate, progress)
     original, best = result.original_payload, result.best_payload
     out = {
-        "scenario": args.scenario, "solver": args.solver,
+        "scenario": scenario.name, "solver": args.solver,
         "bo_preset": solver.preset,
         "cost_convention": scenario.convention.to_dict(), "state": result.state,
         "reason": result.reason, "evaluations": len(result.history),
@@ -198,7 +225,7 @@ def optimize(args) -> int:
     }
     if original and best and original.cost and best.cost:
         out |= {k: v for k, v in relative_costs(best.cost, original.cost).items() if k != "total"}
-    if args.scenario == "reaching" and original and best:
+    if scenario.name == "reaching" and original and best:
         out["case"] = classify(original.summary["attained"], best.summary["attained"])
     if args.json:
         print(json.dumps(out))
@@ -214,6 +241,30 @@ def _outcome(summary: dict) -> str:
     if "stood" in summary:
         return "stood" if summary["stood"] else "did not stand"
     return "attained" if summary.get("attained") else "missed"
+
+
+def spec_export(args) -> int:
+    from core.scenarios.export import builtin_spec
+
+    spec = builtin_spec(args.builtin, target=args.target, support=args.support)
+    if args.json:
+        print(json.dumps(spec, indent=2))
+    else:
+        from core.scenarios.spec import dump_yaml
+
+        print(dump_yaml(spec), end="")
+    return 0
+
+
+def spec_check(args) -> int:
+    from core.scenarios.spec import load_spec, read_spec_file
+
+    spec = load_spec(read_spec_file(args.file))
+    names = [f"{name}[{k}]" if p.size > 1 else name for name, p in spec.free_parameters()
+             for k in range(p.size)]
+    print(f"{args.file}: valid; {len(spec.tasks)} tasks, theta has {len(names)} coordinates "
+          f"({', '.join(names)})")
+    return 0
 
 
 def run_bench(args) -> int:

@@ -1,12 +1,15 @@
-"""Scenarios by name: `make_scenario("reaching", target=...)`, `make_scenario("standing")`."""
+"""Scenarios by name: `make_scenario("reaching", target=...)`, `make_scenario("standing")`,
+`make_scenario("spec", spec={...})` (core.scenarios.spec)."""
 
 from __future__ import annotations
 
 from core.scenarios.base import Scenario
+from core.scenarios.from_spec import SpecScenario
 from core.scenarios.reaching import Balance, Reaching, classify
 from core.scenarios.standing import Standing
 
-SCENARIOS = {"reaching": Reaching, "standing": Standing, "balance": Balance}
+SCENARIOS = {"reaching": Reaching, "standing": Standing, "balance": Balance,
+             "spec": SpecScenario}
 
 
 def make_scenario(name: str, **params) -> Scenario:

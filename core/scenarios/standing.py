@@ -66,6 +66,8 @@ GAINS = {  # task: (kp, weight, kd or None) from the reference page
     "posture": (5.0, 1e-4, 4.5),
     "torso": (10.0, 0.002, None),
 }
+THIGH_POINT_AXES = (0, 2)
+"""World axes each thigh point holds (both y rows would make the equalities rank-deficient)."""
 SETTLE_TIME, SETTLE_KP, SETTLE_KD = 0.5, 300.0, 10.0
 THIGH_BODIES = frozenset({"l_upper_leg", "r_upper_leg"})
 SEATED_CONTACTS = FOOT_BODIES | THIGH_BODIES | HAND_BODIES
@@ -80,11 +82,14 @@ def seated_posture() -> dict[str, float]:
 
 
 @cache
-def seated_start() -> tuple[np.ndarray, float, float, tuple[np.ndarray, ...]]:
-    """(q0, bench x, bench top, thigh contact points in the upper-leg frames) of a seat."""
-    robot = _robot()
+def seated_start(posture: tuple[tuple[str, float], ...] | None = None
+                 ) -> tuple[np.ndarray, float, float, tuple[np.ndarray, ...]]:  # fmt: skip
+    """(q0, bench x, bench top, thigh contact points in the upper-leg frames) of a seat for
+    `posture` (sorted (joint, angle) pairs; default the sit-to-stand's `seated_posture`)."""
+    posture = dict(posture) if posture is not None else seated_posture()
+    robot = load_robot(locked_wrists(posture))
     model, data = robot.model, robot.model.createData()
-    qj0 = np.clip(controlled(seated_posture(), robot), robot.lower, robot.upper)
+    qj0 = np.clip(controlled(posture, robot), robot.lower, robot.upper)
     free = [robot.joint_index(f"r_{j}") for j in ("hip_pitch", "knee", "ankle_pitch",
                                                    "ankle_roll")]
     seat = [robot.add_frame(robot.frame(f"{s}_upper_leg")) for s in "lr"]
@@ -122,7 +127,7 @@ def seated_start() -> tuple[np.ndarray, float, float, tuple[np.ndarray, ...]]:
 def _settled(robot: RobotModel, q0: np.ndarray, bench_x: float, bench_top: float) -> np.ndarray:
     """Let the robot rest onto floor and bench under a stiff joint PD, so that every contact
     the controller assumes is physically there when it takes over."""
-    sim = Simulator(robot, bench=Bench(bench_x, bench_top), seat_boxes=_seat_boxes(),
+    sim = Simulator(robot, bench=Bench(bench_x, bench_top), seat_boxes=seat_boxes(),
                     visual=False)  # settling only
     sim.reset(q0)
     for _ in range(round(SETTLE_TIME / TIMESTEP)):
@@ -132,7 +137,7 @@ def _settled(robot: RobotModel, q0: np.ndarray, bench_x: float, bench_top: float
     return q
 
 
-def _seat_boxes() -> tuple[SeatBox, ...]:
+def seat_boxes() -> tuple[SeatBox, ...]:
     return tuple(SeatBox(f"{s}_upper_leg", *SEAT_BOX) for s in "lr")
 
 
@@ -176,14 +181,14 @@ class Standing(Scenario):
             "torso": FrameOrientationTask(robot, robot.frame("chest"), *_gains("torso")),
         }
         thighs = [Contact(robot, f"{s}_thigh", robot.frame(f"{s}_upper_leg", p), [(0, 0, 0)],
-                          surface=False, held_axes=(0, 2))
+                          surface=False, held_axes=THIGH_POINT_AXES)
                   for s, p in zip("lr", self._thigh_points, strict=True)]
         self._thighs = thighs
         ctrl = self.make_controller(robot, list(tasks.values()), foot_contacts(robot) + thighs)
         ctrl.kin.update(self._q0, np.zeros(robot.nv))
         self._start = {name: task.position(ctrl.kin) for name, task in tasks.items()}
         sim = Simulator(robot, bench=Bench(self.bench_x, self.bench_top),
-                        seat_boxes=_seat_boxes(), visual=self.visual)
+                        seat_boxes=seat_boxes(), visual=self.visual)
         return Setup(robot, sim, ctrl, tasks, self._q0, SEATED_CONTACTS)
 
     def trajectories(self, theta, setup):
