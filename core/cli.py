@@ -56,7 +56,9 @@ def register(subparsers) -> None:
     check = actions.add_parser("check", help="validate a spec file; print theta's parameters")
     check.add_argument("file")
     check.set_defaults(func=_guarded(spec_check))
-    for parser in (sim, opt, bench, spec, export, check):
+    schema = actions.add_parser("schema", help="print the spec's JSON Schema")
+    schema.set_defaults(func=_guarded(spec_schema))
+    for parser in (sim, opt, bench, spec, export, check, schema):
         _one_line_errors(parser)
 
 
@@ -264,6 +266,13 @@ def spec_check(args) -> int:
              for k in range(p.size)]
     print(f"{args.file}: valid; {len(spec.tasks)} tasks, theta has {len(names)} coordinates "
           f"({', '.join(names)})")
+    return 0
+
+
+def spec_schema(args) -> int:
+    from core.scenarios.spec import spec_schema as schema
+
+    print(json.dumps(schema(), indent=2))
     return 0
 
 

@@ -12,7 +12,14 @@ import yaml
 
 from core.scenarios import make_scenario
 from core.scenarios.export import builtin_spec
-from core.scenarios.spec import MAX_PARAMETERS, MAX_TASKS, MAX_WAYPOINTS, SpecError, load_spec
+from core.scenarios.spec import (
+    MAX_PARAMETERS,
+    MAX_TASKS,
+    MAX_WAYPOINTS,
+    SpecError,
+    load_spec,
+    spec_schema,
+)
 from tests.core.test_cli import tcopt
 
 SPECS = pathlib.Path(__file__).parents[2] / "core" / "data" / "specs"
@@ -209,6 +216,14 @@ def test_cli_refuses_an_unreadable_spec_in_one_line(tmp_path, capsys, content, n
     assert tcopt(["simulate", "--spec", str(path)]) == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_documented_schema_is_the_specs(capsys):
+    assert tcopt(["spec", "schema"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    documented = json.loads((SPECS.parents[2] / "docs" / "scenario-spec.schema.json").read_text())
+    assert printed == documented == spec_schema()
+    assert {"robot", "tasks", "parameters", "cost", "finish", "fall"} <= set(printed["properties"])
 
 
 def test_cli_names_the_path_of_a_bad_spec(tmp_path, capsys):
