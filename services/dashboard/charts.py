@@ -1,4 +1,5 @@
-"""Small HTML/SVG charts for the control panel (viser's `gui.add_html`): bars and tables."""
+"""Small HTML/SVG charts for the control panel (viser's `gui.add_html`): bars, tables and
+parallel coordinates (a theta of more than three coordinates)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from html import escape
 
+import numpy as np
+
 from services.dashboard.colors import RGB, css
+from services.dashboard.series import unit_scaled
 
 WIDTH = 360
 LABEL_W = 118
@@ -98,6 +102,86 @@ def table(
         style = f' style="background:{highlight[k]}"' if k in highlight else ""
         cells = "".join(f'<td style="{cell}">{escape(v)}</td>' for v in row)
         body.append(f"<tr{style}>{cells}</tr>")
-    return (f'<div style="max-height:260px;overflow-y:auto;padding:0 0.75em;{FONT}">'
+    return (f'<div style="max-height:260px;overflow:auto;padding:0 0.75em;{FONT}">'
             f'<table style="border-collapse:collapse;width:100%"><thead><tr>{head}</tr></thead>'
             f'<tbody>{"".join(body)}</tbody></table></div>')  # fmt: skip
+
+
+# Parallel coordinates ----------------------------------------------------------------------
+PC_MARGIN = 30  # left and right of the outer axes: room for their tick labels
+PC_AXIS_H = 150
+PC_NAME_CHAR = 6.2  # height per character of a vertical axis name at 11px
+PC_STAGGER = 6  # more axes than this: tick labels alternate between two rows
+
+
+@dataclass(frozen=True)
+class Line:
+    """One polyline of a parallel-coordinates chart: a theta, its colour and tooltip."""
+
+    values: Sequence[float]
+    color: RGB
+    label: str
+    highlighted: bool = False
+
+
+def axis_xs(count: int, width: float = WIDTH, margin: float = PC_MARGIN) -> np.ndarray:
+    """x of each of `count` evenly spaced vertical axes (one axis: the middle)."""
+    if count == 1:
+        return np.array([width / 2])
+    return margin + np.arange(count) * (width - 2 * margin) / (count - 1)
+
+
+def parallel_coordinates(
+    names: Sequence[str],
+    lower: Sequence[float],
+    upper: Sequence[float],
+    lines: Sequence[Line],
+    *,
+    title: str,
+) -> str:
+    """One vertical axis per coordinate, from `lower` (bottom) to `upper` (top), labelled with
+    its name and bounds; one polyline per line, the highlighted ones drawn last with a halo."""
+    count = len(names)
+    xs = axis_xs(count)
+    stagger = count > PC_STAGGER
+    top = 44 if stagger else 34
+    bottom = top + PC_AXIS_H
+    parts = [f'<text x="0" y="12" style="{FONT};font-weight:bold">{escape(title)}</text>']
+    tick = f"{FONT};font-size:9px;fill:#444"
+    for k, (x, name, lo, hi) in enumerate(zip(xs, names, lower, upper, strict=True)):
+        row = 10 if stagger and k % 2 else 0
+        parts.append(f'<line class="axis" x1="{x:.1f}" y1="{top}" x2="{x:.1f}" y2="{bottom}" '
+                     'stroke="#888" stroke-width="1"/>')  # fmt: skip
+        parts.append(f'<text x="{x:.1f}" y="{top - 6 - (10 if stagger else 0) + row}" '
+                     f'text-anchor="middle" style="{tick}">{_fmt(hi)}</text>')  # fmt: skip
+        parts.append(f'<text x="{x:.1f}" y="{bottom + 12 + row}" text-anchor="middle" '
+                     f'style="{tick}">{_fmt(lo)}</text>')  # fmt: skip
+        name_y = bottom + (28 if stagger else 18)
+        parts.append(f'<text class="axis-name" x="{x + 4:.1f}" y="{name_y}" text-anchor="end" '
+                     f'transform="rotate(-90 {x + 4:.1f} {name_y})" style="{FONT}">'
+                     f"{escape(name)}</text>")  # fmt: skip
+    scaled = unit_scaled([line.values for line in lines], lower, upper)
+    order = sorted(range(len(lines)), key=lambda i: lines[i].highlighted)
+    for i in order:
+        line = lines[i]
+        ys = top + (1.0 - scaled[i]) * PC_AXIS_H
+        points = [f"{x:.1f},{y:.1f}" for x, y in zip(xs, ys, strict=True)]
+        if len(points) == 1:  # one axis: a dot (a zero-length stroke with round caps)
+            points *= 2
+        points = " ".join(points)
+        tip = f"<title>{escape(line.label)}</title>"
+        if line.highlighted:
+            parts.append(f'<polyline class="halo" points="{points}" fill="none" '
+                         'stroke="#111" stroke-width="5" stroke-linejoin="round" '
+                         'stroke-linecap="round"/>')  # fmt: skip
+        width, opacity = ("3", "1") if line.highlighted else ("1.5", "0.6")
+        selected = " selected" if line.highlighted else ""
+        parts.append(f'<polyline class="evaluation{selected}" points="{points}" fill="none" '
+                     f'stroke="{css(line.color)}" stroke-width="{width}" '
+                     f'stroke-opacity="{opacity}" stroke-linejoin="round" '
+                     f'stroke-linecap="round">{tip}</polyline>')  # fmt: skip
+    longest = max((len(n) for n in names), default=0)
+    height = bottom + (28 if stagger else 18) + PC_NAME_CHAR * longest + 6
+    return (f'<div style="padding:0 0.75em"><svg class="parallel-coordinates" '
+            f'viewBox="0 0 {WIDTH} {height:.0f}" width="100%" role="img" '
+            f'aria-label="{escape(title)}">{"".join(parts)}</svg></div>')  # fmt: skip

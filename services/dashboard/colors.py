@@ -49,3 +49,13 @@ def css(rgb: RGB, alpha: float | None = None) -> str:
     if alpha is None:
         return f"rgb({rgb[0]},{rgb[1]},{rgb[2]})"
     return f"rgba({rgb[0]},{rgb[1]},{rgb[2]},{alpha})"
+
+
+TASK_COLORS: dict[str, RGB] = {"com": (31, 119, 180), "r_hand": (120, 50, 170),
+                               "l_hand": (170, 60, 130)}  # fmt: skip
+"""A spec's waypoints: the CoM's and right hand's as their paths (services.dashboard.actor)."""
+OTHER_TASK: RGB = (0, 140, 130)
+
+
+def task_color(task: str) -> RGB:
+    return TASK_COLORS.get(task, OTHER_TASK)

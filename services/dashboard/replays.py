@@ -20,8 +20,9 @@ class FrameStore:
         self._frames: OrderedDict[int, Frames] = OrderedDict()
         self._lock = threading.Lock()
 
-    def get(self, rollout_id: int, scenario: str) -> Frames | None:
-        """The rollout's frames; None while it has no replay stored."""
+    def get(self, rollout_id: int, scenario: str, spec: dict | None = None) -> Frames | None:
+        """The rollout's frames; None while it has no replay stored (`spec`: a spec study's,
+        whose posture sets the joints core locks)."""
         with self._lock:
             if rollout_id in self._frames:
                 self._frames.move_to_end(rollout_id)
@@ -29,7 +30,7 @@ class FrameStore:
         replay = self.reader.replay(rollout_id)
         if replay is None or len(replay.get("t", ())) == 0:
             return None
-        frames = frames_from_replay(replay, joint_names(), locked_positions(scenario))
+        frames = frames_from_replay(replay, joint_names(), locked_positions(scenario, spec))
         with self._lock:
             self._frames[rollout_id] = frames
             while len(self._frames) > self.capacity:

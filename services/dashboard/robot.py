@@ -68,11 +68,18 @@ def joint_names() -> tuple[str, ...]:
     return tuple(load_urdf().actuated_joint_names)
 
 
-def locked_positions(scenario: str) -> dict[str, float]:
-    """Values of the joints core locks, for the posture of `scenario`."""
-    posture = seated_posture() if scenario == "standing" else Reaching.posture()
+def locked_positions(scenario: str, spec: dict | None = None) -> dict[str, float]:
+    """Values of the joints core locks, for the posture of `scenario` (a spec study: its
+    spec's posture, and the joints it locks, as core.scenarios.from_spec does)."""
+    if spec is not None:
+        robot = spec.get("robot") or {}
+        posture = dict(robot.get("posture") or {})
+    else:
+        posture = seated_posture() if scenario == "standing" else Reaching.posture()
     values = {name: 0.0 for name in LOCKED_JOINTS}
     values.update(dict(locked_wrists(posture)))
+    if spec is not None:
+        values.update({k: float(v) for k, v in (robot.get("locked") or {}).items()})
     return values
 
 

@@ -70,3 +70,16 @@ def _averaged_ratio(value, t_end, reference, t_ref) -> float | None:
     if reference == 0:
         return 1.0 if value == 0 else None
     return (value / t_end) / (reference / t_ref)
+
+
+def unit_scaled(thetas, lower, upper) -> np.ndarray:
+    """(N, d) thetas as fractions of their box, 0 at `lower`, 1 at `upper` (clipped: a
+    parallel-coordinates axis spans the box); an empty axis (lower == upper) puts all at 0.5."""
+    x = np.asarray(thetas, dtype=float)
+    lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    x = x.reshape(-1, lo.size)
+    span = hi - lo
+    out = np.full(x.shape, 0.5)
+    ok = span > 0
+    out[:, ok] = np.clip((x[:, ok] - lo[ok]) / span[ok], 0.0, 1.0)
+    return out

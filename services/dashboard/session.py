@@ -16,10 +16,11 @@ import numpy as np
 import viser
 
 from core.scenarios.standing import SUPPORT_FORCE
-from services.dashboard.actor import GHOST_STYLE, MAIN_STYLE, Actor
+from services.dashboard.actor import GHOST_STYLE, MAIN_STYLE, SUPPORT_LINKS, Actor
 from services.dashboard.player import Player
 from services.dashboard.reader import Reader
 from services.dashboard.replays import FrameStore
+from services.dashboard.specs import spec_marks
 from services.dashboard.study_panel import StudyPanel
 from services.dashboard.study_scene import StudyScene
 from services.dashboard.sweep_panel import SweepPanel
@@ -43,10 +44,24 @@ LEGEND = (
     "<span style='color:rgb(235,150,50)'>■</span> original (ghost) · target: "
     "<span style='color:rgb(46,160,67)'>●</span> reachable "
     "<span style='color:rgb(245,140,20)'>●</span> possibly "
-    "<span style='color:rgb(214,39,40)'>●</span> unreachable · "
-    "evaluated thetas in the box: green better than the original, red worse"
+    "<span style='color:rgb(214,39,40)'>●</span> unreachable (a spec: its finish point; "
+    "its fixed waypoints in their task's colour, labelled) · "
+    "a 3-coordinate theta: evaluated thetas in the box, green better than the original, red "
+    "worse (longer: the study's parallel coordinates)"
 )
 CAMERA_POSITION, CAMERA_LOOK_AT = (1.7, -1.6, 1.2), (0.1, -0.05, 0.5)
+
+
+def support_force(study: StudyView) -> np.ndarray | None:
+    """The force drawn at both forearms: sit-to-stand's support, or a spec's one support
+    force when it pushes both forearms alike (other supports are not drawn)."""
+    if study.spec is None:
+        return np.asarray(SUPPORT_FORCE) if study.support else None
+    support = (study.spec.get("contacts") or {}).get("support") or []
+    forces = {tuple(float(v) for v in s.get("force", ())) for s in support}
+    if sorted(s.get("body") for s in support) == sorted(SUPPORT_LINKS) and len(forces) == 1:
+        return np.array(forces.pop())
+    return None
 
 
 def default_selection(study: StudyView) -> int | None:
@@ -182,6 +197,7 @@ class Session:
         if study is None:
             return
         entry = entry or self.reader.study_entry(study_id)
+        marks = None if study.spec is None else spec_marks(study.spec)  # outside the lock
         with self._lock:
             if self.view != ("study", study_id):
                 self._leave_view()
@@ -191,7 +207,7 @@ class Session:
             reload = self._shown != self._showing(study, self.selected)
             self.view, self.view_entry, self.study = ("study", study_id), entry, study
             self.study_panel.show(study, self.selected)
-            self.study_scene.show(study, self.selected)
+            self.study_scene.show(study, self.selected, marks)
             self.back.visible = study.sweep_id is not None
             self.replay.visible = True
         if reload:
@@ -264,11 +280,11 @@ class Session:
         if study is None or index is None or self.main is None:
             return
         row, original = study.rollout(index), study.rollout(0)
-        frames = None if row is None else self.frames.get(row.id, study.scenario)
+        frames = None if row is None else self.frames.get(row.id, study.scenario, study.spec)
         ghost = None
         if original is not None and index != 0:
-            ghost = self.frames.get(original.id, study.scenario)
-        support = np.asarray(SUPPORT_FORCE) if study.support else None
+            ghost = self.frames.get(original.id, study.scenario, study.spec)
+        support = support_force(study)
         with self._lock:
             if self.study is not study or self.selected != index:
                 return  # the user moved on meanwhile

@@ -1,16 +1,21 @@
-"""The study part of the control panel: title, cost curve, rollout picker, components, thetas."""
+"""The study part of the control panel: title, cost curve, rollout picker, components, thetas.
+
+A theta of three coordinates is drawn in the scene (its box and the evaluated thetas); any
+other length, here, as parallel coordinates of every evaluated theta coloured by its cost."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
+import numpy as np
 import viser
 
 from core.costs import CostConvention
-from services.dashboard.charts import Bar, bar_chart, table
-from services.dashboard.colors import cost_color
+from services.dashboard.charts import Bar, Line, bar_chart, parallel_coordinates, table
+from services.dashboard.colors import FAILED, cost_color
 from services.dashboard.cost_plot import CostPlot
 from services.dashboard.series import components, cost_series, relative_cost
+from services.dashboard.specs import free_parameters
 from services.dashboard.views import RolloutRow, StudyView
 from services.dashboard.widgets import Choice
 
@@ -41,6 +46,8 @@ def study_summary(study: StudyView) -> str:
              f"owner **{study.owner}** · priority {study.priority}"]  # fmt: skip
     if study.target is not None:
         lines.append("target (" + ", ".join(f"{v:.3f}" for v in study.target) + ") m")
+    if study.spec is not None:
+        lines.append(spec_summary(study))
     if study.case:
         lines.append(f"case: **{study.case.replace('_', ' ')}**")
     if study.support:
@@ -48,6 +55,21 @@ def study_summary(study: StudyView) -> str:
     if study.reason:
         lines.append(study.reason)
     return "  \n".join(lines)
+
+
+def spec_summary(study: StudyView) -> str:
+    """A spec study's line: its name, theta's parameters and the finish rule."""
+    spec = study.spec or {}
+    free = [(name, len(p.get("original") or ())) for name, p in free_parameters(spec)]
+    params = ", ".join(name if size == 1 else f"{name} ({size})" for name, size in free)
+    line = (f"spec *{spec.get('name', 'spec')}* · theta: {study.theta_size} "
+            f"coordinates ({params})")  # fmt: skip
+    finish = spec.get("finish")
+    if finish:
+        point = finish.get("point")
+        where = point if isinstance(point, str) else "(" + ", ".join(map(str, point)) + ")"
+        line += f" · finish: {finish.get('task')} within {finish.get('radius')} m of {where}"
+    return line
 
 
 def components_chart(study: StudyView, index: int) -> str:
@@ -68,7 +90,36 @@ def theta_table(study: StudyView, selected: int | None) -> str:
             highlight[k] = SELECTED_BG
         elif r.index == study.best_index:
             highlight[k] = BEST_BG
-    return table(("#", "x", "y", "z", "j_c/j_c'"), rows, highlight)
+    return table(("#", *study.theta_names, "j_c/j_c'"), rows, highlight)
+
+
+def parallel_lines(study: StudyView, selected: int | None) -> list[Line]:
+    """A line per finished evaluation, coloured by its relative cost (failed: dark grey)."""
+    lines = []
+    for r in study.rollouts:
+        if not r.finished or len(r.theta) != study.theta_size:
+            continue
+        done = r.state == "done"
+        color = cost_color(relative_cost(r)) if done else FAILED
+        label = f"#{r.index} · " + (f"{relative_cost(r):.3f}" if done else r.state)
+        lines.append(Line(r.theta, color, label, r.index == selected))
+    return lines
+
+
+def theta_chart(study: StudyView, selected: int | None) -> str:
+    """Parallel coordinates of the evaluated thetas, each axis spanning theta's box (else the
+    values' range)."""
+    lines = parallel_lines(study, selected)
+    bounds = study.bounds
+    if bounds is None:
+        values = np.array([line.values for line in lines] or [[0.0] * study.theta_size])
+        bounds = tuple(values.min(axis=0)), tuple(values.max(axis=0))
+    legend = (f"<div style='font-size:11px;padding:0 0.75em'>{len(lines)} evaluated thetas, "
+              "coloured by j_c / j_c': green better than the original, red worse, dark grey "
+              "failed; thick: the selected rollout</div>")  # fmt: skip
+    title = f"theta ({study.theta_size} coordinates)"
+    chart = parallel_coordinates(study.theta_names, bounds[0], bounds[1], lines, title=title)
+    return chart + legend
 
 
 class StudyPanel:
@@ -78,6 +129,7 @@ class StudyPanel:
             self.title = gui.add_markdown("")
             self.info = gui.add_markdown("")
             self.plot = CostPlot(gui)
+            self.parallel = gui.add_html("", visible=False)
             self.rollout = Choice(gui, "Rollout", on_rollout)
             self.components = gui.add_html("")
             self.thetas = gui.add_html("")
@@ -93,4 +145,7 @@ class StudyPanel:
 
     def select(self, study: StudyView, selected: int | None) -> None:
         self.components.content = "" if selected is None else components_chart(study, selected)
+        flat = study.theta_size != 3  # three coordinates: the scene draws them
+        self.parallel.content = theta_chart(study, selected) if flat else ""
+        self.parallel.visible = flat
         self.thetas.content = theta_table(study, selected)

@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
 
+from services.dashboard.specs import spec_bounds, theta_names
+
 COMPONENTS = ("total", "tracking", "goal", "energy")
 FINISHED = ("done", "failed")
 
@@ -88,6 +90,41 @@ class StudyView:
     @property
     def support(self) -> bool:
         return bool(self.params.get("support"))
+
+    @property
+    def spec(self) -> dict[str, Any] | None:
+        """The stored spec of a spec study (scenario "spec"); None for a built-in."""
+        spec = self.params.get("spec") if self.scenario == "spec" else None
+        return spec if isinstance(spec, dict) else None
+
+    @property
+    def bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
+        """theta's box: the row's (fixed when the study started), else the spec's."""
+        if self.lower is not None and self.upper is not None:
+            return self.lower, self.upper
+        return None if self.spec is None else spec_bounds(self.spec)
+
+    @property
+    def theta_size(self) -> int:
+        """theta's length: 3 for the built-ins, up to 12 for a spec."""
+        bounds = self.bounds
+        if bounds is not None:
+            return len(bounds[0])
+        if self.theta0 is not None:
+            return len(self.theta0)
+        if self.spec is not None:
+            return len(theta_names(self.spec))
+        return len(self.rollouts[0].theta) if self.rollouts else 3
+
+    @property
+    def theta_names(self) -> tuple[str, ...]:
+        """A name per theta coordinate: the spec's (`com_goal[0]`…), x y z for a built-in."""
+        names = theta_names(self.spec) if self.spec is not None else ()
+        if len(names) == self.theta_size:
+            return names
+        if self.theta_size == 3:
+            return ("x", "y", "z")
+        return tuple(f"theta[{k}]" for k in range(self.theta_size))
 
     def rollout(self, index: int) -> RolloutRow | None:
         return next((r for r in self.rollouts if r.index == index), None)
