@@ -8,7 +8,8 @@ from starlette.exceptions import HTTPException
 
 from services.api.auth import BearerAuth, document_security
 from services.api.errors import http_error, validation_error
-from services.api.routes import health, rollouts, studies, sweeps
+from services.api.routes import health, rollouts, schemas, studies, sweeps
+from services.api.schemas import exact_key_patterns
 from services.settings import Settings, get_settings
 from services.worker.config import make_celery
 from services.worker.dispatch import Dispatcher
@@ -24,6 +25,11 @@ change any). Studies and sweeps record their owner and a priority (-100..100, hi
 Caps: budget <= 200 evaluations, <= 200 targets per sweep,
 BO batch <= 16, coordinates within +-5 m, pages of <= 500 items.
 
+A task set of one's own is a scenario spec (`"scenario": "spec", "spec": {...}`; its JSON
+Schema: `GET /schemas/scenario`), checked whole before anything is stored; each error's `loc`
+continues with the path inside the spec. Spec caps: 16 tasks, 12 free coordinates (theta),
+20 waypoints per trajectory.
+
 This document is the whole contract: every status an operation can answer is listed with its
 body; rules between fields (lower < upper, batch size only for BO) are in the descriptions."""
 
@@ -38,7 +44,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app = FastAPI(title="tcopt", version="0.1.0", description=DESCRIPTION)
     app.state.settings = settings
     app.state.dispatcher = Dispatcher(make_celery(settings))
-    for module in (health, studies, rollouts, sweeps):
+    for module in (health, studies, rollouts, sweeps, schemas):
         app.include_router(module.router)
     app.add_middleware(BearerAuth, token=token, db_url=settings.db_url)
     app.add_exception_handler(RequestValidationError, validation_error)
@@ -46,7 +52,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     def openapi() -> dict:
         if app.openapi_schema is None:
-            app.openapi_schema = document_security(FastAPI.openapi(app))
+            app.openapi_schema = document_security(exact_key_patterns(FastAPI.openapi(app)))
         return app.openapi_schema
 
     app.openapi = openapi

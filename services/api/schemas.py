@@ -3,6 +3,10 @@
 A request that breaks a rule gets a 422 whose `loc` names the field. Caps keep one request
 from flooding the workers: at most MAX_BUDGET evaluations per study, MAX_SWEEP_TARGETS
 targets per sweep, MAX_BATCH BO candidates per batch, coordinates within MAX_COORD metres.
+A scenario spec (core.scenarios.spec) is checked whole before anything is stored: its
+structure as strictly as the rest of the request, then its cross references, each problem
+with its path inside the spec; its own caps are MAX_TASKS tasks, MAX_PARAMETERS free
+coordinates (theta) and MAX_WAYPOINTS waypoints per trajectory.
 """
 
 from __future__ import annotations
@@ -15,12 +19,25 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
+    ValidationError,
+    WrapValidator,
     field_validator,
     model_validator,
 )
+from pydantic_core import InitErrorDetails
 
 from core.costs import DEFAULT_CONVENTION
+from core.scenarios.spec import (
+    MAX_PARAMETERS,
+    MAX_TASKS,
+    MAX_WAYPOINTS,
+    ScenarioSpec,
+    spec_problems,
+)
+from core.scenarios.spec import Coord as SpecCoordinate
 
 MAX_BUDGET = 200
 MAX_SWEEP_TARGETS = 200
@@ -49,7 +66,7 @@ def _whole(value: Any) -> Any:
 WHOLE = BeforeValidator(_whole)
 """After the bounds of an int field of a request (before them, pydantic leaves the bounds out
 of the JSON schema): a JSON integer, never true/false or a string (strict mode)."""
-Scenario = Literal["reaching", "standing"]
+Scenario = Literal["reaching", "standing", "spec"]
 Solver = Literal["bo", "cmaes"]
 Controller = Literal["weighted_qp", "momentum"]
 CostConventionName = Literal["original", "paper"]
@@ -218,7 +235,104 @@ class StandingStudy(StudyCommon):
     )
 
 
-StudyCreate = Annotated[ReachingStudy | StandingStudy, Field(discriminator="scenario")]
+def exact_key_patterns(schema: Any) -> Any:
+    """The JSON Schema with every ``dict[ConstrainedKey, V]`` stated exactly, in place.
+
+    Pydantic writes a key pattern as ``patternProperties``, which leaves the keys that do not
+    match it free (any value), although the model refuses them: here the pattern joins the
+    ``propertyNames`` and V becomes ``additionalProperties``. (The spec's parameter names and
+    joint names are such keys.)"""
+    if isinstance(schema, dict):
+        patterns = schema.get("patternProperties")
+        if (isinstance(patterns, dict) and len(patterns) == 1
+                and "additionalProperties" not in schema):  # fmt: skip
+            [(pattern, value)] = patterns.items()
+            del schema["patternProperties"]
+            schema["propertyNames"] = {**schema.get("propertyNames", {}), "pattern": pattern}
+            schema["additionalProperties"] = value
+        for item in schema.values():
+            exact_key_patterns(item)
+    elif isinstance(schema, list):
+        for item in schema:
+            exact_key_patterns(item)
+    return schema
+
+
+def _at(data: Any, loc: tuple) -> Any:
+    """The value at `loc` inside `data` (None where the path leads nowhere)."""
+    for key in loc:
+        if isinstance(data, dict):
+            data = data.get(key)
+        elif isinstance(data, list) and isinstance(key, int) and 0 <= key < len(data):
+            data = data[key]
+        else:
+            return None
+    return data
+
+
+def _checked_spec(value: Any, _handler: Any) -> ScenarioSpec:
+    """The spec, validated strictly (no coercion, as the rest of the request), then its cross
+    references: each of spec_problems' problems is a value_error at its path in the spec."""
+    data = value.model_dump(mode="json") if isinstance(value, ScenarioSpec) else value
+    spec = ScenarioSpec.model_validate(data, strict=True)
+    problems = spec_problems(spec)
+    if problems:
+        raise ValidationError.from_exception_data("ScenarioSpec", [
+            InitErrorDetails(type="value_error", loc=loc, input=_at(data, loc),
+                             ctx={"error": ValueError(message)})
+            for loc, message in problems])
+    return spec
+
+
+SPEC_DOC = (
+    "The scenario spec (its JSON Schema: GET /schemas/scenario): robot, tasks, parameters "
+    "(the free ones make theta, in their order), contacts, cost, finish, fall, control. "
+    "Checked whole before anything is stored: its structure, then its cross references "
+    "(frames, joints, bodies, task and parameter names, lower < upper, every parameter "
+    "used); each error's loc continues with its path inside the spec. Caps: "
+    f"{MAX_TASKS} tasks, {MAX_PARAMETERS} free coordinates, {MAX_WAYPOINTS} waypoints per "
+    "trajectory."
+)
+SpecDocument = Annotated[ScenarioSpec, WrapValidator(_checked_spec), Field(description=SPEC_DOC)]
+
+
+def _refused(message: str) -> BeforeValidator:
+    def check(value: Any) -> Any:
+        if value is not None and value != {}:
+            raise ValueError(message)
+        return value
+
+    return BeforeValidator(check)
+
+
+NO_SPEC_BOUNDS = "give bounds in the spec's parameters (lower and upper of each free one)"
+NO_SPEC_OPTIONS = ("a spec study's scenario options are in its spec (control.rate, each "
+                   "trajectory's v_max and a_max)")
+SpecBounds = Annotated[None, _refused(NO_SPEC_BOUNDS),
+                       Field(description=f"Not for a spec: {NO_SPEC_BOUNDS}.")]
+SpecOptions = Annotated[dict[str, Any],
+                        Field(max_length=0, description=f"Not for a spec: {NO_SPEC_OPTIONS}."),
+                        _refused(NO_SPEC_OPTIONS)]
+SPEC_CONTROLLER_DOC = "Default: the spec's control.controller."
+SPEC_CONVENTION_DOC = "Default: the spec's cost.convention. " + COST_CONVENTION_DOC
+SPEC_WEIGHTS_DOC = "Default: the spec's cost.weights. " + COST_WEIGHTS_DOC
+
+
+class SpecStudy(StudyCommon):
+    """A study of a task set given as a scenario spec; theta is its free parameters."""
+
+    scenario: Literal["spec"]
+    spec: SpecDocument
+    bounds: SpecBounds = None
+    options: SpecOptions = Field(default_factory=dict)
+    controller: Controller | None = Field(default=None, description=SPEC_CONTROLLER_DOC)
+    cost_convention: CostConventionName | None = Field(default=None,
+                                                       description=SPEC_CONVENTION_DOC)
+    cost_weights: CostWeights | None = Field(default=None, description=SPEC_WEIGHTS_DOC)
+
+
+StudyCreate = Annotated[ReachingStudy | StandingStudy | SpecStudy,
+                        Field(discriminator="scenario")]
 
 
 class RandomTargets(Strict):
@@ -267,6 +381,106 @@ class SweepCreate(Strict):
         if len(set(value)) != len(value):
             raise ValueError("solvers repeat")
         return value
+
+
+SpecValue = Annotated[list[SpecCoordinate], Field(min_length=1, max_length=3)]
+
+
+class SpecSweep(Strict):
+    """One study of the spec per value of one of its fixed parameters, and per solver."""
+
+    scenario: Literal["spec"]
+    name: Name | None = None
+    spec: SpecDocument
+    parameter: Annotated[str, Field(max_length=64)] = Field(
+        description="A fixed parameter of the spec (one with a value): each study's spec has "
+        "it set to one of the values.")
+    values: (
+        Literal["original"]
+        | RandomTargets
+        | Annotated[list[SpecValue], Field(min_length=1, max_length=MAX_SWEEP_TARGETS)]
+    ) = Field(description='A list of values, each as long as the parameter\'s; or, for a '
+              '3-long parameter, the reach targets: "original" (the seed\'s 100) or '
+              '{"random": N, "seed": S}. Cross-field rules: the parameter exists and is fixed, '
+              "and the values fit it.")
+    solvers: Annotated[
+        list[Solver],
+        Field(min_length=1, max_length=2, json_schema_extra={"uniqueItems": True},
+              description="Each solver once; every value gets one study per solver."),
+    ] = ["bo", "cmaes"]
+    seed: Seed = 0
+    budget: Budget | None = None
+    bounds: SpecBounds = None
+    controller: Controller | None = Field(default=None, description=SPEC_CONTROLLER_DOC)
+    batch_size: BatchSize | None = Field(
+        default=None, description=BATCH_SIZE_DOC + " Given to the sweep's bo studies only."
+    )
+    options: SpecOptions = Field(default_factory=dict)
+    cost_convention: CostConventionName | None = Field(default=None,
+                                                       description=SPEC_CONVENTION_DOC)
+    cost_weights: CostWeights | None = Field(default=None, description=SPEC_WEIGHTS_DOC)
+    bo_preset: BoPreset | None = Field(default=None, description=BO_PRESET_DOC)
+    priority: Priority = 0
+
+    @field_validator("parameter")
+    @classmethod
+    def _fixed(cls, value: str, info) -> str:
+        spec = info.data.get("spec")
+        if spec is None:
+            return value
+        p = spec.parameters.get(value)
+        if p is None:
+            raise ValueError(f"the spec has no parameter {value!r} (it has "
+                             f"{', '.join(spec.parameters)})")
+        if p.free:
+            raise ValueError(f"parameter {value!r} is free (a part of theta): a sweep sets a "
+                             "fixed one (a parameter with a value)")
+        return value
+
+    @field_validator("values")
+    @classmethod
+    def _fit(cls, value, info):
+        spec, name = info.data.get("spec"), info.data.get("parameter")
+        if spec is None or name is None:
+            return value
+        size = spec.parameters[name].size
+        if not isinstance(value, list):
+            if size != 3:
+                raise ValueError(f"'original' and 'random' are reach targets (3 coordinates); "
+                                 f"parameter {name!r} has {size}: give a list of values")
+            return value
+        for i, v in enumerate(value):
+            if len(v) != size:
+                raise ValueError(f"value {i} has {len(v)} coordinates; parameter {name!r} has "
+                                 f"{size}")
+        return value
+
+    @field_validator("bo_preset")
+    @classmethod
+    def _preset_fits(cls, value, info):
+        _check_preset(value, info.data.get("solvers") or [], info.data.get("batch_size"))
+        return value
+
+    @field_validator("solvers")
+    @classmethod
+    def _unique(cls, value: list[str]) -> list[str]:
+        if len(set(value)) != len(value):
+            raise ValueError("solvers repeat")
+        return value
+
+
+def _sweep_kind(value: Any) -> str:
+    """A sweep body's kind: "spec" for a spec sweep, else "reaching" (whose model refuses
+    any other scenario, naming the field)."""
+    kind = value.get("scenario") if isinstance(value, dict) else getattr(value, "scenario", None)
+    return "spec" if kind == "spec" else "reaching"
+
+
+SweepRequest = Annotated[
+    Annotated[SweepCreate, Tag("reaching")] | Annotated[SpecSweep, Tag("spec")],
+    Discriminator(_sweep_kind),
+]
+"""POST /sweeps: a reaching sweep (scenario left out or "reaching") or a spec sweep."""
 
 
 class PriorityPatch(Strict):

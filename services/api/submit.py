@@ -12,6 +12,8 @@ from services.api.schemas import (
     CostWeights,
     RandomTargets,
     ReachingStudy,
+    SpecStudy,
+    SpecSweep,
     StandingStudy,
     SweepCreate,
 )
@@ -26,8 +28,10 @@ def _fmt(vector: list[float]) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in vector) + ")"
 
 
-def study_fields(request: ReachingStudy | StandingStudy) -> dict[str, Any]:
+def study_fields(request: ReachingStudy | StandingStudy | SpecStudy) -> dict[str, Any]:
     """Columns of a study row; `params` are the keyword arguments of make_scenario."""
+    if isinstance(request, SpecStudy):
+        return spec_study_fields(request)
     params: dict[str, Any] = dict(request.options)
     if request.controller != DEFAULT_CONTROLLER:
         params["controller"] = request.controller
@@ -42,28 +46,57 @@ def study_fields(request: ReachingStudy | StandingStudy) -> dict[str, Any]:
             params["com_middle"] = request.com_middle
         default_name = f"standing {'with' if request.support else 'without'} support "
         default_name += request.solver
-    solver_options = {} if request.batch_size is None else {"batch_size": request.batch_size}
-    if request.bo_preset is not None:
-        solver_options["preset"] = request.bo_preset
     return {
         "name": request.name or default_name,
         "scenario": request.scenario,
         "params": params,
-        "solver": request.solver,
-        "solver_options": solver_options,
-        "seed": request.seed,
-        "budget": request.budget,
+        **_solver_columns(request),
         "lower": request.bounds.lower if request.bounds else None,
         "upper": request.bounds.upper if request.bounds else None,
-        "priority": request.priority,
         **scoring(request.cost_convention, request.cost_weights),
     }
+
+
+def spec_study_fields(request: SpecStudy) -> dict[str, Any]:
+    """A spec study's columns: `params` hold the validated spec (and the request's controller
+    if it set one: the scenario's override of the spec's); the cost columns are the request's
+    if it set them, else the spec's; theta's box is the spec's (filled in at start)."""
+    spec = request.spec
+    params: dict[str, Any] = {"spec": spec.model_dump(mode="json")}
+    if request.controller is not None:
+        params["controller"] = request.controller
+    return {
+        "name": request.name or f"{spec.name} {request.solver}"[:MAX_NAME],
+        "scenario": "spec",
+        "params": params,
+        **_solver_columns(request),
+        "lower": None,
+        "upper": None,
+        **spec_scoring(request),
+    }
+
+
+def _solver_columns(request: ReachingStudy | StandingStudy | SpecStudy) -> dict[str, Any]:
+    solver_options = {} if request.batch_size is None else {"batch_size": request.batch_size}
+    if request.bo_preset is not None:
+        solver_options["preset"] = request.bo_preset
+    return {"solver": request.solver, "solver_options": solver_options, "seed": request.seed,
+            "budget": request.budget, "priority": request.priority}
 
 
 def scoring(convention: str, weights: CostWeights | None) -> dict[str, Any]:
     """The cost columns of a study or sweep: the convention and every term used's weight."""
     return {"cost_convention": convention,
             "cost_weights": dict(DEFAULT_WEIGHTS) if weights is None else weights.terms()}
+
+
+def spec_scoring(request: SpecStudy | SpecSweep) -> dict[str, Any]:
+    """The cost columns of a spec study or sweep: the request's convention and weights where
+    it gave them, else its spec's."""
+    cost = request.spec.cost
+    return {"cost_convention": request.cost_convention or cost.convention,
+            "cost_weights": (dict(cost.weights) if request.cost_weights is None
+                             else request.cost_weights.terms())}
 
 
 def resolve_targets(targets: Any) -> tuple[list[list[float]], dict[str, Any]]:
@@ -85,10 +118,12 @@ def study_name(sweep_name: str, i: int, solver: str) -> str:
     return sweep_name[: MAX_NAME - len(suffix)] + suffix
 
 
-def create_sweep_with_studies(session: Session, request: SweepCreate, owner: str = ADMIN
-                              ) -> tuple[Sweep, list[Study]]:  # fmt: skip
+def create_sweep_with_studies(session: Session, request: SweepCreate | SpecSweep,
+                              owner: str = ADMIN) -> tuple[Sweep, list[Study]]:  # fmt: skip
     """The sweep and its studies, all owned by `owner`; the studies start at the sweep's
     priority."""
+    if isinstance(request, SpecSweep):
+        return create_spec_sweep(session, request, owner)
     points, spec = resolve_targets(request.targets)
     sweep = create_sweep(
         session,
@@ -108,6 +143,41 @@ def create_sweep_with_studies(session: Session, request: SweepCreate, owner: str
             bo = {"batch_size": request.batch_size, "bo_preset": request.bo_preset}
             one = ReachingStudy(scenario="reaching", solver=solver, target=target,
                                 **(bo if solver == "bo" else {}), **shared)
+            fields = study_fields(one) | {"name": study_name(sweep.name, i, solver), "owner": owner}
+            studies.append(Study(sweep_id=sweep.id, state="queued", **fields))
+    session.add_all(studies)
+    session.flush()
+    return sweep, studies
+
+
+def create_spec_sweep(session: Session, request: SpecSweep, owner: str = ADMIN
+                      ) -> tuple[Sweep, list[Study]]:  # fmt: skip
+    """One study per value and solver, each with the spec whose fixed parameter
+    `request.parameter` holds the value."""
+    values, how = resolve_targets(request.values)
+    how["parameter"] = request.parameter
+    spec = request.spec.model_dump(mode="json")
+    default_name = f"{request.spec.name} sweep: {request.parameter} {how['kind']} x {len(values)}"
+    sweep = create_sweep(
+        session,
+        name=request.name or default_name[:MAX_NAME],
+        scenario="spec",
+        solvers=request.solvers,
+        targets=how,
+        owner=owner,
+        priority=request.priority,
+        **spec_scoring(request),
+    )
+    shared = request.model_dump(exclude={"values", "parameter", "solvers", "name", "scenario",
+                                         "spec", "batch_size", "bo_preset"},
+                                exclude_none=True)
+    studies = []
+    for i, value in enumerate(values):
+        one_spec = spec | {"parameters": spec["parameters"] | {request.parameter: {"value": value}}}
+        for solver in request.solvers:
+            bo = {"batch_size": request.batch_size, "bo_preset": request.bo_preset}
+            one = SpecStudy(scenario="spec", solver=solver, spec=one_spec,
+                            **(bo if solver == "bo" else {}), **shared)
             fields = study_fields(one) | {"name": study_name(sweep.name, i, solver), "owner": owner}
             studies.append(Study(sweep_id=sweep.id, state="queued", **fields))
     session.add_all(studies)

@@ -1,4 +1,8 @@
-"""`tcopt submit`, `sweep`, `status`, `export`, `priority`: the REST API from a shell."""
+"""`tcopt submit`, `sweep`, `status`, `export`, `priority`: the REST API from a shell.
+
+`submit --spec FILE` and `sweep --spec FILE --parameter NAME` send a scenario spec (YAML or
+JSON); the API checks it whole and a problem comes back as one line naming its path in the
+spec (`spec.tasks.2.frame: unknown frame ...`)."""
 
 from __future__ import annotations
 
@@ -67,10 +71,33 @@ def _show(api: Api, kind: str, item_id: int, follow_it: bool) -> int:
     return 0
 
 
+def read_spec(path: str) -> dict:
+    """A spec file's document (YAML or JSON); CLIError if it cannot be read as one."""
+    from core.scenarios.spec import read_spec_file
+
+    try:
+        return read_spec_file(path)
+    except ValueError as exc:
+        raise CLIError(f"--spec: {exc}") from None
+
+
+def _scenario(args, choices: str) -> str:
+    """The positional scenario, or "spec" with --spec (one of the two)."""
+    if args.spec is not None:
+        if args.scenario is not None:
+            raise CLIError(f"give a scenario ({args.scenario}) or --spec FILE, not both")
+        return "spec"
+    if args.scenario is None:
+        raise CLIError(f"name a scenario ({choices}) or give --spec FILE")
+    return args.scenario
+
+
 def cmd_submit(args) -> int:
-    api = Api(args.api)
-    body = {"scenario": args.scenario, "solver": args.solver, **_solver_fields(args)}
-    if args.scenario == "reaching":
+    scenario = _scenario(args, "reaching, standing")
+    body = {"scenario": scenario, "solver": args.solver, **_solver_fields(args)}
+    if scenario == "spec":
+        body["spec"] = read_spec(args.spec)
+    elif args.scenario == "reaching":
         if args.target is None:
             raise CLIError("reaching needs --target X Y Z")
         body["target"] = _vector(args.target)
@@ -78,6 +105,7 @@ def cmd_submit(args) -> int:
             body["com_goal"] = _vector(args.com_goal)
     else:
         body["support"] = args.support
+    api = Api(args.api)
     study = api.post("/studies", body)
     print(f"study {study['id']} submitted: {study['name']}")
     print(f"follow it: tcopt status {study['id']} --follow")
@@ -105,13 +133,22 @@ def parse_targets(text: str) -> str | dict | list:
 
 
 def cmd_sweep(args) -> int:
-    api = Api(args.api)
+    scenario = _scenario(args, "reaching")
     body = {
-        "scenario": args.scenario,
-        "targets": parse_targets(args.targets),
+        "scenario": scenario,
         "solvers": [s.strip() for s in args.solvers.split(",") if s.strip()],
         **_solver_fields(args),
     }
+    if scenario == "spec":
+        if args.parameter is None:
+            raise CLIError("a spec sweep needs --parameter NAME (a fixed parameter of the spec)")
+        body |= {"spec": read_spec(args.spec), "parameter": args.parameter,
+                 "values": parse_targets(args.targets)}
+    elif args.parameter is not None:
+        raise CLIError("--parameter is for a spec sweep (--spec FILE)")
+    else:
+        body["targets"] = parse_targets(args.targets)
+    api = Api(args.api)
     sweep = api.post("/sweeps", body)
     print(f"sweep {sweep['id']} submitted: {len(sweep['study_ids'])} studies ({sweep['name']})")
     print(f"follow it: tcopt status --sweep {sweep['id']} --follow")
@@ -167,7 +204,10 @@ def _study_options(parser: argparse.ArgumentParser) -> None:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("submit", help="submit one study")
-    p.add_argument("scenario", choices=["reaching", "standing"])
+    p.add_argument("scenario", nargs="?", choices=["reaching", "standing"],
+                   help="a built-in scenario (or --spec FILE)")
+    p.add_argument("--spec", metavar="FILE",
+                   help="a scenario spec (YAML or JSON): its free parameters are theta")
     p.add_argument("--solver", choices=["bo", "cmaes"], default="bo")
     p.add_argument("--target", nargs=3, metavar=("X", "Y", "Z"), help="reaching: hand target")
     p.add_argument("--com-goal", nargs=3, metavar=("X", "Y", "Z"), help="reaching: CoM goal")
@@ -176,8 +216,14 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_submit)
 
     p = subparsers.add_parser("sweep", help="submit one study per target and solver")
-    p.add_argument("scenario", choices=["reaching"])
-    p.add_argument("--targets", default="original", help="original | random:N[:SEED] | FILE")
+    p.add_argument("scenario", nargs="?", choices=["reaching"],
+                   help="reaching (or --spec FILE --parameter NAME)")
+    p.add_argument("--spec", metavar="FILE", help="a scenario spec (YAML or JSON)")
+    p.add_argument("--parameter", metavar="NAME",
+                   help="--spec: the fixed parameter that takes each target (value) in turn")
+    p.add_argument("--targets", default="original",
+                   help="original | random:N[:SEED] | FILE (a JSON list; with --spec, of the "
+                   "parameter's values)")
     p.add_argument("--solvers", default="bo,cmaes")
     _study_options(p)
     p.set_defaults(func=cmd_sweep)

@@ -17,16 +17,31 @@ def default_url() -> str:
     return os.environ.get("TCOPT_API_URL", f"http://{settings.api_host}:{settings.api_port}")
 
 
+UNION_TAGS = ("reaching", "standing", "spec")
+"""A submission's kinds: pydantic puts the kind before the field in a 422's loc."""
+
+
+def _where(loc: list) -> str:
+    """A 422's loc as a path in the body: `target`, `spec.tasks.2.frame` (no kind)."""
+    path = [str(p) for p in loc[1:]]
+    if loc[:1] == ["body"] and len(path) >= 2 and path[0] in UNION_TAGS:
+        path = path[1:]
+    return ".".join(path) or "body"
+
+
+def _message(error: dict) -> str:
+    msg = str(error.get("msg", ""))
+    return msg.removeprefix("Value error, ")
+
+
 def _problem(response: httpx.Response) -> str:
     try:
         detail = response.json().get("detail")
-    except ValueError:
+    except (ValueError, AttributeError):
         return response.text[:200]
     if isinstance(detail, list):  # a 422: name each field
-        return "; ".join(
-            f"{'.'.join(str(p) for p in e.get('loc', [])[1:]) or 'body'}: {e.get('msg')}"
-            for e in detail
-        )
+        return "; ".join(f"{_where(e.get('loc', []))}: {_message(e)}" for e in detail
+                         if isinstance(e, dict))
     return str(detail)
 
 

@@ -113,6 +113,7 @@ READS = [
     ("GET", "/sweeps/{sweep_id}/export", {"sweep_id": 1}, {"format": "csv"}),
     ("GET", "/sweeps/{sweep_id}/export", {"sweep_id": 1}, {"format": "json"}),
     ("GET", "/health", {}, {}),
+    ("GET", "/schemas/scenario", {}, {}),
 ]
 
 

@@ -1,4 +1,5 @@
-"""Sweeps: one reaching study per target and solver, summarised as in the seed's Fig. 4.
+"""Sweeps: one reaching study per target and solver (or one spec study per value of a fixed
+parameter and solver), summarised as in the seed's Fig. 4.
 
 A sweep and its studies belong to the token that submitted it; its owner and the admin may
 cancel it or change its priority (403 for anyone else).
@@ -18,7 +19,7 @@ from services.api.auth import PrincipalDep, require_owner
 from services.api.deps import DispatcherDep, ReadSession, WriteSession
 from services.api.responses import PROTECTED, declare
 from services.api.routes.params import Id
-from services.api.schemas import ExportRow, PriorityPatch, SweepCreate, SweepOut
+from services.api.schemas import ExportRow, PriorityPatch, SweepOut, SweepRequest
 from services.api.submit import create_sweep_with_studies
 from services.store.models import STUDY_ACTIVE, Study, Sweep
 from services.store.studies import cancel_study, lock_study
@@ -56,9 +57,11 @@ def _out(sweep: Sweep, rows: list[dict]) -> SweepOut:
 
 @router.post("", response_model=SweepOut, status_code=status.HTTP_201_CREATED,
              responses=declare(400, 403, 422))
-def submit_sweep(request: SweepCreate, session: WriteSession, dispatch: DispatcherDep,
+def submit_sweep(request: SweepRequest, session: WriteSession, dispatch: DispatcherDep,
                  who: PrincipalDep) -> SweepOut:  # fmt: skip
-    """Create the sweep and its studies, owned by the caller, at the request's priority."""
+    """Create the sweep and its studies, owned by the caller, at the request's priority: a
+    reaching sweep (one study per target and solver) or a spec sweep (one per value of the
+    spec's fixed `parameter` and solver)."""
     sweep, studies = create_sweep_with_studies(session, request, owner=who.name)
     session.commit()
     dispatch.studies([s.id for s in studies])
