@@ -56,7 +56,10 @@ def _finish(study: Study, tco: TCOStudy, rollouts: list[Rollout]) -> None:
     study.reason = tco.reason
     study.finished_at = utcnow()
     best = next((r for r in rollouts if r.index == tco.best_index), None)
-    if study.scenario == "reaching" and best is not None and rollouts[0].attained is not None:
+    # A spec with a finish rule is classified as reaching is: did the original attain it, or
+    # only the best, or neither (seed section 5.1).
+    if (study.scenario in ("reaching", "spec") and best is not None
+            and rollouts[0].attained is not None):
         study.case = classify(bool(rollouts[0].attained), bool(best.attained))
 
 

@@ -392,4 +392,5 @@ def test_a_worker_runs_a_spec_study_to_the_end(pg_api):
     assert study["theta0"] == free["original"]
     assert study["lower"] == free["lower"] and study["upper"] == free["upper"]
     assert study["best"]["relative"]["total"] <= 1.0
-    assert study["case"] is None  # the reaching case is the built-in's
+    # Classified by its finish rule as reaching is: the original attains the reference target.
+    assert study["case"] == "reachable"
