@@ -66,7 +66,7 @@ def study_table(session: Session, sweep_id: int) -> list[dict[str, Any]]:
         (study_id, solver, options, convention, params, state, reason, case_, best_index, n,
          theta, *rel) = row
         *rel, original_attained, best_attained = rel
-        target = params.get("target") or [None, None, None]
+        target = study_target(params) or [None, None, None]
         rows.append(
             {
                 "study_id": study_id,
@@ -133,3 +133,12 @@ def summarize(rows: list[dict[str, Any]], solvers: list[str]) -> dict[str, Any]:
         },
         "solvers": by_solver,
     }
+
+
+def study_target(params: dict) -> list[float] | None:
+    """A study's reach target: reaching's `target`, or a spec's fixed 3-long parameter named
+    `target` (what a spec sweep over the reach targets varies)."""
+    if "target" in params:
+        return params["target"]
+    value = (params.get("spec", {}).get("parameters", {}).get("target") or {}).get("value")
+    return value if value is not None and len(value) == 3 else None

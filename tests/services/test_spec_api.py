@@ -224,6 +224,9 @@ def test_a_spec_sweep_makes_one_study_per_value_and_solver(pg_api):
     assert [s["solver"] for s in studies] == ["bo", "cmaes"] * 2
     assert {s["scenario"] for s in studies} == {"spec"}
     assert {s["progress"]["budget"] for s in studies} == {5}
+    rows = pg_api.get(f"/sweeps/{sweep['id']}/export", params={"format": "json"}).json()
+    assert [[r["target_x"], r["target_y"], r["target_z"]] for r in rows] == \
+        [values[0]] * 2 + [values[1]] * 2
 
 
 def test_a_spec_sweep_over_random_reach_targets(lite_api):
