@@ -390,6 +390,29 @@ def dump_yaml(spec: dict) -> str:
     return yaml.dump(spec, Dumper=Dumper, sort_keys=False, default_flow_style=None)
 
 
+def exact_key_patterns(schema: Any) -> Any:
+    """The JSON Schema with every ``dict[ConstrainedKey, V]`` stated exactly, in place.
+
+    Pydantic writes a key pattern as ``patternProperties``, which leaves the keys that do not
+    match it free (any value), although the model refuses them: here the pattern joins the
+    ``propertyNames`` and V becomes ``additionalProperties``. (The spec's parameter names and
+    joint names are such keys.)"""
+    if isinstance(schema, dict):
+        patterns = schema.get("patternProperties")
+        if (isinstance(patterns, dict) and len(patterns) == 1
+                and "additionalProperties" not in schema):  # fmt: skip
+            [(pattern, value)] = patterns.items()
+            del schema["patternProperties"]
+            schema["propertyNames"] = {**schema.get("propertyNames", {}), "pattern": pattern}
+            schema["additionalProperties"] = value
+        for item in schema.values():
+            exact_key_patterns(item)
+    elif isinstance(schema, list):
+        for item in schema:
+            exact_key_patterns(item)
+    return schema
+
+
 def spec_schema() -> dict:
     """The spec's JSON Schema (GET /schemas/scenario, docs/scenario-spec.md)."""
-    return ScenarioSpec.model_json_schema()
+    return exact_key_patterns(ScenarioSpec.model_json_schema())

@@ -6,10 +6,10 @@ from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
 from starlette.exceptions import HTTPException
 
+from core.scenarios.spec import exact_key_patterns
 from services.api.auth import BearerAuth, document_security
 from services.api.errors import http_error, validation_error
 from services.api.routes import health, rollouts, schemas, studies, sweeps
-from services.api.schemas import exact_key_patterns
 from services.settings import Settings, get_settings
 from services.worker.config import make_celery
 from services.worker.dispatch import Dispatcher
