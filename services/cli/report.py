@@ -18,13 +18,19 @@ def _command_line() -> str:
 
 
 def cmd_report(args) -> int:
-    from services.report import write_reaching_report, write_standing_report
+    from services.report import write_reaching_report, write_spec_report, write_standing_report
 
-    if (args.sweep_id is None) == (args.standing is None):
-        raise CLIError("give either SWEEP_ID or --standing STUDY_ID ...")
+    given = [args.sweep_id is not None, args.standing is not None, args.spec is not None]
+    if sum(given) != 1:
+        raise CLIError("give one of SWEEP_ID, --standing STUDY_ID ... or --spec STUDY_ID ...")
+    if args.beside and args.sweep_id is None:
+        raise CLIError("--beside goes with a reaching SWEEP_ID")
     out, url = Path(args.out), deployment_db(args)
     try:
-        if args.standing is not None:
+        if args.spec is not None:
+            path = write_spec_report(url, args.spec, out, _command_line(),
+                                     snapshots=not args.no_snapshots)  # fmt: skip
+        elif args.standing is not None:
             path = write_standing_report(url, args.standing, out, _command_line(),
                                          snapshots=not args.no_snapshots)  # fmt: skip
         else:
@@ -54,11 +60,13 @@ def cmd_render(args) -> int:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("report", help="markdown report with figures of a sweep or of "
-                                             "standing studies")  # fmt: skip
+    p = subparsers.add_parser("report", help="markdown report with figures of a sweep, of "
+                                             "standing studies or of spec studies")  # fmt: skip
     p.add_argument("sweep_id", type=int, nargs="?", help="reaching sweep")
     p.add_argument("--standing", type=int, nargs="+", metavar="STUDY_ID",
                    help="standing studies (each solver without and with support)")
+    p.add_argument("--spec", type=int, nargs="+", metavar="STUDY_ID",
+                   help="spec studies of one spec (e.g. one per solver)")
     p.add_argument("--beside", type=int, nargs="+", default=[], metavar="SWEEP_ID",
                    help="reaching: sweeps to show beside SWEEP_ID (e.g. the other convention)")
     p.add_argument("--out", required=True, help="folder for README.md and the figures")

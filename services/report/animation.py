@@ -4,24 +4,21 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from services.report.data import load_replay, load_rollout
+from services.report.snapshots import markers, renderer
 
 
 def render_rollout(url: str, rollout_id: int, path: Path, fps: float, size: int) -> int:
     """Write the animation; returns its frame count. Shadows are off (3x faster in software
-    GL)."""
-    from core.render import animation_indices, renderer_for, write_animation
+    GL). The scene is rebuilt from the study's stored params (a spec study: its spec)."""
+    from core.render import animation_indices, write_animation
 
-    study, _ = load_rollout(url, rollout_id)
+    study, rollout = load_rollout(url, rollout_id)
     replay = load_replay(url, rollout_id)
-    target = study.params.get("target")
-    markers = () if target is None else (np.asarray(target, dtype=float),)
+    points = markers(study, rollout)
     index = animation_indices(replay["t"], fps)
-    with renderer_for(study.scenario, study.params, width=size, height=size,
-                      shadows=False) as renderer:  # fmt: skip
-        frames = renderer.frames(replay["q"][index], markers)
+    with renderer(study, width=size, height=size, shadows=False) as drawer:
+        frames = drawer.frames(replay["q"][index], points)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_animation(path, frames, fps)
     return len(frames)

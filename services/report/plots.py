@@ -214,3 +214,163 @@ def strip_figure(path: Path, rows: list[dict], title: str) -> Path:
     fig.suptitle(title)
     fig.tight_layout()
     return _save(fig, path)
+
+
+STUDY_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
+                "tab:olive", "tab:cyan")
+"""One colour per study in the spec report's figures (the original is grey, the best red)."""
+
+
+def study_color(k: int) -> str:
+    return STUDY_COLORS[k % len(STUDY_COLORS)]
+
+
+def spec_costs_figure(path: Path, studies: list[dict]) -> Path:
+    """Relative cost j_c / j_c(original) of every evaluation, log scale, one colour per study,
+    with each study's best-so-far as a step line; failed evaluations as crosses on the top.
+
+    Each study: {"label", "index": [...], "relative": [value or None, ...]}."""
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    values = [v for s in studies for v in s["relative"] if v is not None and 0 < v < np.inf]
+    top = max(values, default=1.0) * 1.6
+    for k, study in enumerate(studies):
+        color = study_color(k)
+        index = np.asarray(study["index"], dtype=float)
+        rel = np.array([np.nan if v is None or not 0 < v < np.inf else v
+                        for v in study["relative"]], dtype=float)  # fmt: skip
+        ok = np.isfinite(rel)
+        ax.scatter(index[ok], rel[ok], s=22, color=color, alpha=0.75, zorder=3)
+        if (~ok).any():
+            ax.scatter(index[~ok], np.full((~ok).sum(), top), marker="x", s=30, color=color,
+                       zorder=3)  # fmt: skip
+        if ok.any():
+            best = np.fmin.accumulate(np.where(ok, rel, np.inf))
+            shown = np.isfinite(best)
+            ax.step(index[shown], best[shown], where="post", color=color, lw=2,
+                    label=f"{study['label']} (best {np.nanmin(rel):.3g})")  # fmt: skip
+        else:
+            ax.plot([], [], color=color, lw=2, label=f"{study['label']} (no cost)")
+    ax.axhline(1.0, color="grey", ls="--", lw=1)
+    ax.annotate("original", (1.0, 1.0), xycoords=("axes fraction", "data"), ha="right",
+                va="bottom", fontsize=8, color="grey")  # fmt: skip
+    ax.set_yscale("log")
+    ax.set_ylim(top=top * 1.4)
+    ax.set_xlabel("evaluation (rollout index)")
+    ax.set_ylabel("j_c / j_c of the original")
+    ax.xaxis.get_major_locator().set_params(integer=True)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, title="best so far", title_fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def parallel_coordinates_figure(path: Path, names: list[str], studies: list[dict]) -> Path:
+    """Every evaluated theta of each study (one row of axes per study) as a line across one
+    vertical axis per coordinate, scaled to the study's box [lower, upper] and coloured by
+    its relative cost (log scale, one colour bar for all rows); the original black and the
+    best red, both thick; evaluations without a cost thin and grey.
+
+    Each study: {"label", "lower", "upper", "thetas": [[...]], "relative": [...],
+    "original": position in thetas or None, "best": position or None}."""
+    from matplotlib.colors import LogNorm
+
+    n = len(names)
+    values = [v for s in studies for v in s["relative"] if v is not None and 0 < v < np.inf]
+    low, high = (min(values), max(values)) if values else (0.5, 2.0)
+    if high <= low * 1.001:
+        low, high = low / 1.5, high * 1.5
+    norm, cmap = LogNorm(low, high), plt.get_cmap("viridis")
+    width = max(7.0, 0.95 * n + 2.5)
+    fig, axes = plt.subplots(len(studies), 1, figsize=(width, 3.6 * len(studies)),
+                             squeeze=False, layout="constrained")  # fmt: skip
+    xs = np.arange(n)
+    for ax, study in zip(axes[:, 0], studies, strict=True):
+        lower, upper = np.asarray(study["lower"], float), np.asarray(study["upper"], float)
+        span = np.where(upper > lower, upper - lower, 1.0)
+
+        def scaled(theta, lower=lower, span=span):
+            return (np.asarray(theta, float) - lower) / span
+
+        order = sorted(range(len(study["thetas"])), key=lambda i: -_finite(study["relative"][i]))
+        for i in order:
+            if i in (study["original"], study["best"]):
+                continue
+            rel = study["relative"][i]
+            if rel is None or not 0 < rel < np.inf:
+                ax.plot(xs, scaled(study["thetas"][i]), color="0.7", lw=0.8, zorder=1)
+            else:
+                ax.plot(xs, scaled(study["thetas"][i]), color=cmap(norm(rel)), lw=1.2,
+                        alpha=0.85, zorder=2)  # fmt: skip
+        if study["original"] is not None:
+            ax.plot(xs, scaled(study["thetas"][study["original"]]), color="k", lw=3.2,
+                    zorder=4, label="original")  # fmt: skip
+        if study["best"] is not None and study["best"] != study["original"]:
+            ax.plot(xs, scaled(study["thetas"][study["best"]]), color="tab:red", lw=3.2,
+                    zorder=5, label="best")  # fmt: skip
+        elif study["best"] is not None:
+            ax.plot([], [], color="tab:red", lw=3.2, label="best (= original)")
+        for x, lo, hi in zip(xs, lower, upper, strict=True):
+            ax.axvline(x, color="0.35", lw=0.8, zorder=0)
+            ax.annotate(f"{hi:.3g}", (x, 1.0), xytext=(0, 3), textcoords="offset points",
+                        ha="center", va="bottom", fontsize=7)  # fmt: skip
+            ax.annotate(f"{lo:.3g}", (x, 0.0), xytext=(0, -3), textcoords="offset points",
+                        ha="center", va="top", fontsize=7)  # fmt: skip
+        ax.set_xlim(-0.3, n - 0.7)
+        ax.set_ylim(-0.12, 1.12)
+        ax.set_xticks(xs, names, rotation=30 if n > 6 else 0, ha="right" if n > 6 else "center",
+                      fontsize=8)  # fmt: skip
+        ax.tick_params(axis="x", pad=12)
+        ax.set_yticks([])
+        for side in ("left", "right", "top", "bottom"):
+            ax.spines[side].set_visible(False)
+        ax.set_title(f"{study['label']}: {len(study['thetas'])} evaluations", fontsize=10)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    mappable = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
+    fig.colorbar(mappable, ax=axes[:, 0].tolist(), label="j_c / j_c of the original",
+                 fraction=0.03, pad=0.02, aspect=30)  # fmt: skip
+    return _save(fig, path)
+
+
+def _finite(value) -> float:
+    return value if value is not None and 0 < value < np.inf else np.inf
+
+
+def spec_traces_figure(path: Path, columns: list[dict], title: str) -> Path:
+    """x, y and z against time (rows) of the CoM and of the finish task (columns), for the
+    original and each study's best: solid (dotted after a fall, crossed), its reference dashed
+    in the same colour, the finish point (and its radius) in green.
+
+    Each column: {"title", "motions": [{"label", "color", "t", "x", "ref" or None,
+    "fall_time"}], "points": [(point, radius)]}."""
+    fig, axes = plt.subplots(3, len(columns), figsize=(5.6 * len(columns), 7.2), sharex=True,
+                             squeeze=False)  # fmt: skip
+    for col, column in enumerate(columns):
+        for k, axis in enumerate("xyz"):
+            ax = axes[k, col]
+            for point, radius in column["points"]:
+                ax.axhspan(point[k] - radius, point[k] + radius, color="tab:green", alpha=0.12,
+                           lw=0)  # fmt: skip
+                ax.axhline(point[k], color="tab:green", lw=1.5,
+                           label="finish point" if k == 0 else None)  # fmt: skip
+            for motion in column["motions"]:
+                style = {"color": motion["color"], "lw": 2 if motion.get("thick") else 1.4}
+                _plot_series(ax, motion["t"], np.asarray(motion["x"])[:, k], style,
+                             motion["fall_time"], motion["label"] if k == 0 else None)
+                if motion["ref"] is not None:
+                    ax.plot(motion["t"], np.asarray(motion["ref"])[:, k], color=motion["color"],
+                            ls="--", lw=1)  # fmt: skip
+                if column["points"] and len(motion["t"]):
+                    ax.plot([motion["t"][-1]], [np.asarray(motion["x"])[-1, k]], "o",
+                            color=motion["color"], ms=5)  # fmt: skip
+            ax.set_ylabel(f"{axis} (m)")
+            ax.grid(alpha=0.3)
+        axes[0, col].set_title(column["title"])
+        axes[-1, col].set_xlabel("t (s)")
+        handles, labels = axes[0, col].get_legend_handles_labels()
+        handles.append(plt.Line2D([], [], color="k", ls="--", lw=1))
+        labels.append("reference")
+        axes[0, col].legend(handles, labels, fontsize=7, loc="best")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
