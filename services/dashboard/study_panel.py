@@ -145,7 +145,7 @@ class StudyPanel:
 
     def select(self, study: StudyView, selected: int | None) -> None:
         self.components.content = "" if selected is None else components_chart(study, selected)
-        flat = study.theta_size != 3  # three coordinates: the scene draws them
+        flat = not study.theta_is_point  # a point: the scene draws it
         self.parallel.content = theta_chart(study, selected) if flat else ""
         self.parallel.visible = flat
         self.thetas.content = theta_table(study, selected)

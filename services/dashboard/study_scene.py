@@ -78,13 +78,13 @@ class StudyScene:
         if marks is not None:
             self._show_marks(study, marks)
         bounds = study.bounds
-        if study.theta_size == 3 and bounds is not None:
+        if study.theta_is_point and bounds is not None:
             lower, upper = np.array(bounds[0]), np.array(bounds[1])
             self._put("box", s.add_box(
                 f"{ROOT}/theta_box", (60, 60, 60), tuple(upper - lower), wireframe=True,
                 position=tuple((lower + upper) / 2), cast_shadow=False,
             ))  # fmt: skip
-        points, colors = theta_points(study) if study.theta_size == 3 else ((), ())
+        points, colors = theta_points(study) if study.theta_is_point else ((), ())
         if len(points):
             self._put("thetas", s.add_point_cloud(
                 f"{ROOT}/thetas", points, colors, point_size=0.012, point_shape="circle",
@@ -139,7 +139,7 @@ class StudyScene:
     def select(self, study: StudyView, index: int | None) -> None:
         """Ring the selected evaluation's theta (a 3-coordinate theta only)."""
         row = None if index is None else study.rollout(index)
-        if row is None or len(row.theta) != 3 or study.theta_size != 3:
+        if row is None or len(row.theta) != 3 or not study.theta_is_point:
             return
         self._put("selected", self.scene.add_icosphere(
             f"{ROOT}/selected", 0.012, (20, 20, 20), wireframe=True, position=row.theta,

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
 
-from services.dashboard.specs import spec_bounds, theta_names
+from services.dashboard.specs import free_parameters, spec_bounds, theta_names
 
 COMPONENTS = ("total", "tracking", "goal", "energy")
 FINISHED = ("done", "failed")
@@ -115,6 +115,17 @@ class StudyView:
         if self.spec is not None:
             return len(theta_names(self.spec))
         return len(self.rollouts[0].theta) if self.rollouts else 3
+
+    @property
+    def theta_is_point(self) -> bool:
+        """Whether theta is one point in space (a built-in's waypoint, or a spec whose only
+        free parameter is 3 long), drawn in the scene; any other theta (three scalars on
+        different waypoints, more than three coordinates) gets parallel coordinates."""
+        if self.theta_size != 3:
+            return False
+        if self.spec is None:
+            return True
+        return len(free_parameters(self.spec)) == 1
 
     @property
     def theta_names(self) -> tuple[str, ...]:

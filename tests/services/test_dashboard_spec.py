@@ -104,6 +104,17 @@ def test_a_study_takes_its_box_from_its_row_else_from_its_spec():
     assert study_view(None, params={"spec": HAND_SPEC}).spec is None
 
 
+def test_only_a_theta_that_is_one_point_is_drawn_as_a_point():
+    """Three scalars on different waypoints are no point in space: parallel coordinates."""
+    three_scalars = {"parameters": {k: {"original": [0.0], "lower": [-1.0], "upper": [1.0]}
+                                    for k in "abc"}}
+    assert study_view(three_scalars).theta_size == 3
+    assert not study_view(three_scalars).theta_is_point
+    assert study_view(builtin_spec("reaching", target=TARGET)).theta_is_point
+    assert study_view(None, lower=(0, 0, 0), upper=(1, 1, 1)).theta_is_point
+    assert not study_view(six_parameter_spec()).theta_is_point
+
+
 def test_a_waypoint_moves_with_theta_when_it_names_a_free_parameter():
     free = {"p", "a"}
     assert uses_theta("p", free) and uses_theta([0.1, "start", "p[2]"], free)
