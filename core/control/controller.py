@@ -82,6 +82,7 @@ class WholeBodyController:
         self.contacts = contacts
         self.kin = Kinematics(robot)
         self.eps_abs, self.max_iter = eps_abs, max_iter
+        self.iter_cap = max_iter
         self.reg_tau, self.reg_shear = float(reg_tau), float(reg_shear)
         self._stack_tasks()
         self._bounds = JointAccelerationBounds(robot)
@@ -165,16 +166,25 @@ class WholeBodyController:
         self._qp_args = (self.H, self.g, self.A, self.b, self.C, self.l, self.u, self.l_box,
                          self.u_box)
         self.qp = DenseQP(n, self.A.shape[0], self.C.shape[0], True, self.eps_abs,
-                          self.max_iter)  # fmt: skip
+                          self.iter_cap)  # fmt: skip
         self._layout = tuple(c.active for c in self.contacts)
         self._tau_max = robot.effort_limit
         self._neg_tau_max = -robot.effort_limit
 
     def reset(self) -> None:
-        """Forget the previous rollout: counters, held torque and the solver's warm start."""
+        """Forget the previous rollout: counters, held torque, the solver's warm start and a
+        lowered iteration cap."""
         self.failures = 0
         self.last_tau = np.zeros(self.robot.nj)
         self._layout = None
+        self.iter_cap = self.max_iter
+
+    def set_iter_cap(self, max_iter: int) -> None:
+        """ProxSuite's iteration cap until `reset` restores `max_iter` (the rollout loops
+        lower it at a fall: core.scenarios.base.FALLEN_MAX_ITER)."""
+        self.iter_cap = max_iter
+        if self._layout is not None:
+            self.qp.set_max_iter(max_iter)
 
     # Tick ------------------------------------------------------------------------------------
     def compute(self, q: np.ndarray, v: np.ndarray) -> Command:

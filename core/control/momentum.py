@@ -69,7 +69,8 @@ class MomentumController:
         self.w_com, self.w_posture = float(w_com), float(w_posture)
         self._w_wrench = np.r_[np.ones(3), np.full(3, w_angular)][:, None]
         self._point_reg = eps_force * np.array([tangential, tangential, 1.0])
-        self._solver_settings = (eps_abs, max_iter)
+        self.eps_abs, self.max_iter = eps_abs, max_iter
+        self.iter_cap = max_iter
         self._gravity = robot.mass * np.r_[robot.model.gravity.linear, np.zeros(3)]
         self._bounds = JointAccelerationBounds(robot)
         self._layout: tuple[bool, ...] | None = None
@@ -78,10 +79,20 @@ class MomentumController:
         self.failures = 0
 
     def reset(self) -> None:
-        """Forget the previous rollout: counters, held torque and the solvers' warm starts."""
+        """Forget the previous rollout: counters, held torque, the solvers' warm starts and a
+        lowered iteration cap."""
         self.failures = 0
         self.last_tau = np.zeros(self.robot.nj)
         self._layout = None
+        self.iter_cap = self.max_iter
+
+    def set_iter_cap(self, max_iter: int) -> None:
+        """Both QPs' iteration cap until `reset` restores `max_iter` (as
+        `WholeBodyController.set_iter_cap`)."""
+        self.iter_cap = max_iter
+        if self._layout is not None:
+            self._qp1.set_max_iter(max_iter)
+            self._qp2.set_max_iter(max_iter)
 
     def _allocate(self) -> None:
         """The two QPs for the current active contact set, and the views a tick fills."""
@@ -118,7 +129,7 @@ class MomentumController:
         self._torque_map = self._C2[:nj]  # tau = T x + h_j
         self._qp2_args = (self._H2, self._g2, self._A2, self._b2, self._C2, self._l2, self._u2,
                           self._box_lo, self._box_hi)
-        settings = self._solver_settings
+        settings = (self.eps_abs, self.iter_cap)
         self._qp1 = DenseQP(nf, 0, len(D), False, *settings)
         self._qp2 = DenseQP(n, len(self._b2), len(self._l2), True, *settings)
         self._layout = tuple(c.active for c in self.contacts)

@@ -23,6 +23,10 @@ class DenseQP:
         self.qp.settings.verbose = False
         self._initialised = False
 
+    def set_max_iter(self, max_iter: int) -> None:
+        """ProxSuite's iteration cap from the next solve on."""
+        self.qp.settings.max_iter = max_iter
+
     def solve(self, *args) -> np.ndarray | None:
         """The solution (a copy), or None when ProxSuite did not solve it. `args` are
         ProxSuite's (H, g, A, b, C, l, u[, l_box, u_box])."""

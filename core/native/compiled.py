@@ -10,6 +10,7 @@ from core.control.limits import LIMIT_HORIZON
 from core.control.tasks import CoMTask, FrameOrientationTask, FramePositionTask, PostureTask, Task
 from core.costs import SAMPLE_PERIOD
 from core.native.loading import compiled_module
+from core.scenarios.base import FALLEN_MAX_ITER
 from core.trajectory import Trajectory
 
 KINDS = {CoMTask: 0, FramePositionTask: 1, FrameOrientationTask: 2, PostureTask: 3}
@@ -50,10 +51,11 @@ class CompiledRollout:
 
     def start(self, trajectories: dict[str, Trajectory], recorded: tuple[str, ...],
               finish: tuple[str, np.ndarray, float] | None, com_task: str,
-              max_com_error: float, allowed: frozenset[str]) -> None:
+              max_com_error: float, allowed: frozenset[str],
+              fallen_max_iter: int = FALLEN_MAX_ITER) -> None:
         """Set a rollout up: the tasks' current references (as `reset_controller` left them),
-        the trajectories they follow, what is recorded (with the robot's lowest point) and the
-        stop rules."""
+        the trajectories they follow, what is recorded (with the robot's lowest point), the
+        stop rules and the QP's iteration cap after a fall."""
         index = self.names.index
         self.controller.reset()
         for i, task in enumerate(self.tasks):
@@ -73,6 +75,7 @@ class CompiledRollout:
             loop.finish_when_near(-1, np.zeros(3), 0.0)
         loop.fall_rule(index(com_task), max_com_error, self.sim.outside_mask(allowed).tolist())
         loop.watch_geoms(self.sim.robot_geoms.tolist())
+        loop.fallen_max_iter = fallen_max_iter
         loop.reset()
 
     def sync(self) -> None:

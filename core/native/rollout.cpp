@@ -61,7 +61,8 @@ class Controller {
   Controller(const std::string& model, const Vec& damping, const Vec& effort, const Vec& lower,
              const Vec& upper, const Vec& velocity_limit, double horizon, double eps_abs,
              int max_iter, double reg_tau, double reg_shear)
-      : eps_abs_(eps_abs), reg_tau_(reg_tau), reg_shear_(reg_shear), max_iter_(max_iter) {
+      : max_iter_(max_iter), iter_cap_(max_iter), eps_abs_(eps_abs), reg_tau_(reg_tau),
+        reg_shear_(reg_shear) {
     model_.loadFromString(model);
     data_ = pinocchio::Data(model_);
     nv_ = model_.nv;
@@ -128,7 +129,18 @@ class Controller {
     failures = 0;
     last_tau_.setZero();
     layout_.clear();
+    iter_cap_ = max_iter_;
   }
+
+  // ProxSuite's iteration cap until reset restores max_iter (WholeBodyController.set_iter_cap).
+  void set_iter_cap(int max_iter) {
+    iter_cap_ = max_iter;
+    if (qp_ && !layout_changed()) qp_->settings.max_iter = max_iter;
+  }
+  int iter_cap() const { return iter_cap_; }
+  // The cap ProxSuite holds now (-1 before the first allocation).
+  int solver_max_iter() const { return qp_ ? static_cast<int>(qp_->settings.max_iter) : -1; }
+  int max_iter() const { return max_iter_; }
 
   // Torques for (q, v); on a failed solve the previous ones. Returns whether the QP solved.
   bool compute(const Vec& q, const Vec& v) {
@@ -201,7 +213,7 @@ class Controller {
     qp_ = std::make_unique<proxsuite::proxqp::dense::QP<double>>(n, 6 + n_hold, nj_ + n_fric,
                                                                   true);
     qp_->settings.eps_abs = eps_abs_;
-    qp_->settings.max_iter = max_iter_;
+    qp_->settings.max_iter = iter_cap_;
     qp_->settings.verbose = false;
     initialised_ = false;
   }
@@ -365,7 +377,7 @@ class Controller {
 
   pinocchio::Model model_;
   pinocchio::Data data_;
-  int nv_, nj_, nf_ = 0, max_iter_;
+  int max_iter_, iter_cap_, nv_, nj_, nf_ = 0;
   double eps_abs_, reg_tau_, reg_shear_, c_q_, c_v_, horizon_;
   Vec damping_, tau_max_, pos_lo_, pos_hi_, vel_lo_, vel_hi_;
   std::vector<Task> tasks_;
@@ -482,6 +494,7 @@ class Loop {
       if (!fell && balance_lost()) {
         fell = true;
         fall_time = t;
+        ctrl_.set_iter_cap(fallen_max_iter);
       }
       if (streak_ >= max_streak && !fell) return "qp failure";
       if (t >= t_limit) return "time limit";
@@ -499,6 +512,7 @@ class Loop {
   }
 
   void reset() {
+    ctrl_.set_iter_cap(ctrl_.max_iter());
     fell = false;
     fall_time = -1.0;
     ticks = 0;
@@ -532,6 +546,7 @@ class Loop {
 
   double time = 0.0;
   int max_streak = 20;
+  int fallen_max_iter = 200;  // the QP's iteration cap from a fall on (Scenario.fallen_max_iter)
   Vec last_q, last_v;
   double lowest_z = std::numeric_limits<double>::infinity();
   int lowest_geom = -1;
@@ -635,6 +650,10 @@ PYBIND11_MODULE(_rollout, m) {
       .def("reset", &Controller::reset)
       .def("compute", &Controller::compute)
       .def("tau", &Controller::tau)
+      .def("set_iter_cap", &Controller::set_iter_cap)
+      .def_property_readonly("iter_cap", &Controller::iter_cap)
+      .def_property_readonly("max_iter", &Controller::max_iter)
+      .def_property_readonly("solver_max_iter", &Controller::solver_max_iter)
       .def_readonly("failures", &Controller::failures);
   py::class_<Loop>(m, "Loop")
       .def(py::init<Controller&, std::uintptr_t, std::uintptr_t, std::vector<int>,
@@ -652,6 +671,7 @@ PYBIND11_MODULE(_rollout, m) {
       .def("series", &Loop::series)
       .def_readwrite("check_com", &Loop::check_com)
       .def_readwrite("max_streak", &Loop::max_streak)
+      .def_readwrite("fallen_max_iter", &Loop::fallen_max_iter)
       .def_readonly("fell", &Loop::fell)
       .def_readonly("fall_time", &Loop::fall_time)
       .def_readonly("ticks", &Loop::ticks)

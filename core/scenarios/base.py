@@ -5,6 +5,19 @@ controller at `control_rate` on 1 kHz physics (torques held between control tick
 the rollout every 10 ms and scores it. A fall is recorded but the rollout runs on to the time
 limit, so that its costs see the tasks left unachieved. Subclasses give the setup, the
 trajectories, the events (contact release) and the stop and success rules.
+
+From the fall on, the controller's QP iteration cap is FALLEN_MAX_ITER (both loops; the next
+rollout's reset restores the controller's own, 200). A fallen robot's QPs are mostly
+infeasible: ProxSuite proves most of them so within a few outer iterations, but some run to
+the cap, and at 200 a fallen reach took up to 13.7 s of wall time (most take ~2 s). Measured
+with bench/fallen_rollout.py (results/benchmarks.md, "Fallen rollouts") on 7 fallen rollouts,
+6 reaches and the original sit-to-stand, compiled loop: caps 50, 20 and 10 left every one of
+them bit-identical to cap 200 (so did 20 and 10 on 32 fallen reaches), cap 5 changed j_c by
+-55 % to +21 %. At 20 the median wall time went 2.31 -> 1.92 s, the slowest two 13.7 -> 3.7 s
+and 10.4 -> 2.8 s. 10 was also unchanged, and faster (1.83 s), but it sits at the edge: of
+the 495 solves that still succeeded after those falls (Python loop), most took 2-5 outer
+iterations but one needed a cap of 11, and each success cut changes the rest of the fall;
+20 keeps a margin of 2.
 """
 
 from __future__ import annotations
@@ -34,6 +47,8 @@ DEFAULT_CONTROL_RATE = 100
 FALL_COM_ERROR = 0.10
 """A CoM this far (m) from its reference has lost balance (falls are not subtle)."""
 MAX_QP_FAILURE_STREAK = 20
+FALLEN_MAX_ITER = 20
+"""The QP's iteration cap after a fall: its QPs are then mostly infeasible (module docstring)."""
 CONTROLLERS = ("weighted_qp", "momentum")
 """The weighted QP (`WholeBodyController`) or the seed's two-stage `MomentumController`."""
 
@@ -80,6 +95,9 @@ class Scenario:
     """Run weighted-QP rollouts in the compiled loop (core.native); False runs the Python
     reference loop (the momentum controller always does, and so does every rollout where
     core.native.loading refuses the compiled module). The summary's "loop" says which ran."""
+    fallen_max_iter = FALLEN_MAX_ITER
+    """The controller's QP iteration cap from a fall to the end of the rollout (both loops;
+    the controller's reset restores its own)."""
     visual = True
     """Keep the robot's meshes in the MuJoCo scene, for rendering. Set it to False before the
     first rollout to simulate without them (the same physics, ~50 MB less per scenario)."""
@@ -263,6 +281,7 @@ class Scenario:
             if not fell and self.balance_lost(t, setup):
                 fell, fall_time = True, t  # simulated on to the time limit: the costs
                 # then see the tasks left unachieved, as in the original's rollouts
+                ctrl.set_iter_cap(self.fallen_max_iter)
             if failure_streak >= MAX_QP_FAILURE_STREAK and not fell:
                 # the task set is infeasible here: a failed rollout (the study's penalty).
                 # After a fall the controller's fallback holds on to the time limit instead.
@@ -279,7 +298,7 @@ class Scenario:
         lists (for `on_tick` and `watches_com`) and every STOP_CHECK_PERIOD (`should_stop`)."""
         native = self._native(setup)
         native.start(trajectories, self.cost_tasks, self.finish_rule(), "com", FALL_COM_ERROR,
-                     setup.allowed_contacts)
+                     setup.allowed_contacts, self.fallen_max_iter)
         loop, sim = native.loop, setup.sim
         loop.max_streak = MAX_QP_FAILURE_STREAK
         events = sorted(self.events().values())

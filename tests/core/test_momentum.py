@@ -63,6 +63,26 @@ def test_servo_rate_is_eq_6_and_v_is_eq_4():
 
 
 # One tick on the real model ---------------------------------------------------------------------
+def test_the_iteration_cap_reaches_both_qps_and_reset_restores_it():
+    """What the rollout loop does at a fall (Scenario.fallen_max_iter), on both stages' QPs."""
+    scenario = Balance(1.0, controller="momentum")
+    setup = scenario.setup
+    sim, ctrl = setup.sim, setup.controller
+    sim.reset(setup.q0)
+    scenario.reset_controller(setup)
+    assert ctrl.compute(*sim.state()).ok
+
+    def caps():
+        return ctrl.iter_cap, ctrl._qp1.qp.settings.max_iter, ctrl._qp2.qp.settings.max_iter
+
+    assert caps() == (200, 200, 200)
+    ctrl.set_iter_cap(7)
+    assert caps() == (7, 7, 7)
+    scenario.reset_controller(setup)
+    assert ctrl.compute(*sim.state()).ok
+    assert caps() == (200, 200, 200)
+
+
 def test_force_map_and_torque_solution_on_the_real_model():
     """Stage 1's map is eq. 1 (the point forces' wrench at the CoM); stage 2 satisfies the
     dynamics, holds the feet, stays in the cones and realises f* while balancing."""

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from core.control.controller import REG_FORCE, REG_SHEAR, REG_TAU
+from core.scenarios.base import FALLEN_MAX_ITER
 from core.scenarios.reaching import Reaching
 from core.scenarios.standing import RELEASE_TIME, Standing
 
@@ -106,6 +107,49 @@ def test_a_fall_is_seen_at_the_same_tick():
     assert compiled.summary["fall_time"] == python.summary["fall_time"] >= RELEASE_TIME
     n = np.searchsorted(python.series["t"], RELEASE_TIME)
     assert np.abs(compiled.series["q"][:n] - python.series["q"][:n]).max() < 1e-6
+
+
+class FallenReach(Reaching):
+    """A low target reached for with the CoM at a corner of its bounds, (lower x, lower y,
+    upper z): the robot falls at 3.23 s in both loops, which agree to 1e-5 rad until ~3.8 s.
+    Cut at 3.55 s: 14 failed QPs after the fall, one of them stopped by the lowered cap."""
+
+    TARGET = (0.42, -0.05, 0.30)
+
+    def __init__(self):
+        super().__init__(self.TARGET)
+
+    def time_limit(self, trajectories):
+        return 3.55
+
+
+def iteration_caps(scenario) -> tuple[int, int]:
+    """(the controller's cap, the one its ProxSuite QP holds) in the loop the scenario runs."""
+    if scenario.compiled:
+        ctrl = scenario._native(scenario.setup).controller
+        return ctrl.iter_cap, ctrl.solver_max_iter
+    ctrl = scenario.setup.controller
+    return ctrl.iter_cap, ctrl.qp.qp.settings.max_iter
+
+
+def test_a_fall_lowers_the_qp_iteration_cap_in_both_loops_and_they_agree():
+    """Through the fall and the ticks after it, with the cap at FALLEN_MAX_ITER; the next
+    rollout (theta0, which stands) starts with the controller's own cap again."""
+    runs = []
+    for compiled in (False, True):
+        scenario = FallenReach()
+        scenario.visual = False
+        scenario.compiled = compiled
+        fallen = scenario.run((scenario.lower[0], scenario.lower[1], scenario.upper[2]))
+        assert fallen.summary["loop"] == ("compiled" if compiled else "python")
+        assert iteration_caps(scenario) == (FALLEN_MAX_ITER, FALLEN_MAX_ITER)
+        assert not scenario.run(scenario.theta0).summary["fell"]
+        assert iteration_caps(scenario) == (200, 200)
+        runs.append(fallen)
+    python, compiled = runs
+    assert python.summary["fell"] and python.summary["fall_time"] < 3.3
+    assert python.summary["qp_failures"] > 10
+    assert_same(python, compiled)
 
 
 def test_an_infeasible_task_set_fails_with_the_same_message(monkeypatch):
