@@ -91,6 +91,9 @@ class Setup:
 class Scenario:
     name = "scenario"
     cost_tasks: tuple[str, ...] = ()
+    com_task = "com"
+    """The task whose distance from its reference tells a fall."""
+    fall_com_error = FALL_COM_ERROR
     compiled = True
     """Run weighted-QP rollouts in the compiled loop (core.native); False runs the Python
     reference loop (the momentum controller always does, and so does every rollout where
@@ -171,9 +174,9 @@ class Scenario:
         (a hand brushing the bench, a calf grazing it as the knees straighten) is no fall: the
         CoM tells whether balance was lost."""
         if self.watches_com(t):
-            com = setup.tasks["com"]
+            com = setup.tasks[self.com_task]
             error = com.position(setup.controller.kin) - com.ref_pos
-            return bool(error @ error > FALL_COM_ERROR**2)
+            return bool(error @ error > self.fall_com_error**2)
         return setup.sim.touches_outside(setup.allowed_contacts)
 
     def summarise(self, series: dict, setup: Setup, trajectories, fell: bool) -> dict:
@@ -191,8 +194,9 @@ class Scenario:
 
     def check_theta(self, theta) -> np.ndarray:
         theta = np.asarray(theta, dtype=float)
-        if theta.shape != (3,) or not np.all(np.isfinite(theta)):
-            raise ValueError(f"theta must be three finite numbers, got {theta.tolist()}")
+        n = len(self.theta0)
+        if theta.shape != (n,) or not np.all(np.isfinite(theta)):
+            raise ValueError(f"theta must be {n} finite numbers, got {theta.tolist()}")
         return theta
 
     def run(self, theta, should_stop: Callable[[], bool] | None = None) -> Rollout:
@@ -297,8 +301,8 @@ class Scenario:
         """The same loop in C++ (core.native), handing back to Python at the instants `events`
         lists (for `on_tick` and `watches_com`) and every STOP_CHECK_PERIOD (`should_stop`)."""
         native = self._native(setup)
-        native.start(trajectories, self.cost_tasks, self.finish_rule(), "com", FALL_COM_ERROR,
-                     setup.allowed_contacts, self.fallen_max_iter)
+        native.start(trajectories, self.cost_tasks, self.finish_rule(), self.com_task,
+                     self.fall_com_error, setup.allowed_contacts, self.fallen_max_iter)
         loop, sim = native.loop, setup.sim
         loop.max_streak = MAX_QP_FAILURE_STREAK
         events = sorted(self.events().values())
