@@ -211,9 +211,14 @@ def spec_problems(spec: ScenarioSpec) -> list[tuple[tuple, str]]:
     problems: list[tuple[tuple, str]] = []
     add = problems.append
     for key in ("posture", "locked"):
-        for joint in getattr(spec.robot, key):
+        for joint, angle in getattr(spec.robot, key).items():
             if joint not in names["joints"]:
                 add((("robot", key, joint), f"unknown joint {joint!r}"))
+            elif joint in names["limits"] and spec.robot.setup == "standing":
+                lo, hi = names["limits"][joint]
+                if not lo <= angle <= hi:  # the QP's joint limits would be violated at t = 0
+                    add((("robot", key, joint), f"{angle} rad is outside the joint's limits "
+                                                f"[{lo:.4g}, {hi:.4g}]"))
     if spec.robot.setup == "standing" and spec.robot.seat_release is not None:
         add((("robot", "seat_release"), "only a seated set-up has a seat to release"))
     tasks = {}
@@ -266,6 +271,8 @@ def spec_problems(spec: ScenarioSpec) -> list[tuple[tuple, str]]:
             add((("finish", "task"), "the finish task must be com or frame_position"))
         _check_point(spec, spec.finish.point, ("finish", "point"), add)
     for i, contact in enumerate(spec.contacts.points):
+        if len(set(contact.held_axes)) != len(contact.held_axes):
+            add((("contacts", "points", i, "held_axes"), "an axis repeats"))
         if contact.frame not in names["frames"]:
             add((("contacts", "points", i, "frame"), f"unknown frame {contact.frame!r}"))
     for i, support in enumerate(spec.contacts.support):
@@ -349,8 +356,9 @@ def _used_parameters(spec: ScenarioSpec) -> set[str]:
 
 
 @cache
-def robot_names() -> dict[str, frozenset[str]]:
-    """Joint, frame (URDF link) and MuJoCo body names of the robot, for the checks."""
+def robot_names() -> dict:
+    """Joint, frame (URDF link) and MuJoCo body names of the robot, and the controlled
+    joints' limits (rad), for the checks."""
     from core.robot.model import load_robot
     from core.sim.simulator import Simulator
 
@@ -360,7 +368,9 @@ def robot_names() -> dict[str, frozenset[str]]:
     full = frozenset(robot.joint_names) | frozenset(robot.locked)
     sim = Simulator(robot, visual=False)
     bodies = frozenset(sim.model.body(i).name for i in range(1, sim.model.nbody))
-    return {"joints": full, "frames": frames, "bodies": bodies}
+    limits = {name: (float(lo), float(hi)) for name, lo, hi in
+              zip(robot.joint_names, robot.lower, robot.upper, strict=True)}
+    return {"joints": full, "frames": frames, "bodies": bodies, "limits": limits}
 
 
 def read_spec_file(path: str) -> dict:

@@ -3,7 +3,9 @@
 # other so that each wall time is its own: the four sit-to-stand studies (original cost
 # convention, BO's original preset), the 100-target reaching sweep under the original
 # conventions, then under the paper's (eq. 12, BO's skopt preset); then the reports.
-# Usage: results/runs/reproduce.sh [DATA_DIR]   (from the checkout, after `make`)
+# Usage: [PARTS="standing original paper"] results/runs/reproduce.sh [DATA_DIR]
+#   (from the checkout, after `make`); PARTS picks the runs (default all three), the reports
+#   are written for the parts run.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export TCOPT_DATA_DIR=${1:-/tmp/tcopt-results} MUJOCO_GL=osmesa
@@ -21,28 +23,42 @@ while true; do echo "$(date -u +%T) $(cut -d' ' -f1-3 /proc/loadavg)"; sleep 30;
 sampler=$!
 
 stamp() { echo "$(date -u +%T) $*" | tee -a "$runs/timeline.log"; }
+parts=" ${PARTS:-standing original paper} "
+part() { [[ "$parts" == *" $1 "* ]]; }
 : > "$runs/timeline.log"
 # The four standing studies at once (BO asks one point at a time: two studies keep both
 # workers busy), then each sweep alone.
-stamp "standing studies"
 ids=()
-for solver in bo cmaes; do
-    preset=(); [ "$solver" = bo ] && preset=(--bo-preset original)
-    for support in "" --support; do
-        ids+=("$(tcopt submit standing --solver "$solver" $support --cost-convention original \
-            "${preset[@]}" --name "standing $solver${support:+ support}" | sed -n 's/^study \([0-9]*\).*/\1/p')")
+if part standing; then
+    stamp "standing studies"
+    for solver in bo cmaes; do
+        preset=(); [ "$solver" = bo ] && preset=(--bo-preset original)
+        for support in "" --support; do
+            ids+=("$(tcopt submit standing --solver "$solver" $support --cost-convention original \
+                "${preset[@]}" --name "standing $solver${support:+ support}" | sed -n 's/^study \([0-9]*\).*/\1/p')")
+        done
     done
-done
-for id in "${ids[@]}"; do tcopt status "$id" --follow; done
-stamp "reaching sweep, original conventions"
-tcopt sweep reaching --targets original --solvers bo,cmaes --cost-convention original \
-    --bo-preset original --name "original conventions" --follow
-stamp "reaching sweep, paper conventions"
-tcopt sweep reaching --targets original --solvers bo,cmaes --cost-convention paper \
-    --name "paper conventions" --follow
+    for id in "${ids[@]}"; do tcopt status "$id" --follow; done
+fi
+sweeps=0  # a fresh database numbers the sweeps 1, 2 in the order they are made
+if part original; then
+    stamp "reaching sweep, original conventions"
+    tcopt sweep reaching --targets original --solvers bo,cmaes --cost-convention original \
+        --bo-preset original --name "original conventions" --follow
+    sweeps=$((sweeps + 1)); original=$sweeps
+fi
+if part paper; then
+    stamp "reaching sweep, paper conventions"
+    tcopt sweep reaching --targets original --solvers bo,cmaes --cost-convention paper \
+        --name "paper conventions" --follow
+    sweeps=$((sweeps + 1)); paper=$sweeps
+fi
 stamp "done"
 
-tcopt report 1 --beside 2 --out results/reaching
-tcopt export 1 --format csv --out results/reaching/export.csv
-tcopt export 2 --format csv --out results/reaching/export_paper.csv
-tcopt report --standing "${ids[@]}" --out results/standing
+if part original; then
+    beside=(); part paper && beside=(--beside "$paper")
+    tcopt report "$original" "${beside[@]}" --out results/reaching
+    tcopt export "$original" --format csv --out results/reaching/export.csv
+fi
+part paper && tcopt export "$paper" --format csv --out results/reaching/export_paper.csv
+if part standing; then tcopt report --standing "${ids[@]}" --out results/standing; fi

@@ -107,6 +107,11 @@ BAD = {
                       ("robot", "posture", "knee")),
     "unknown support body": (lambda s: s.update(contacts={"support": [
         {"body": "r_wrist", "force": [1, 0, 0]}]}), ("contacts", "support", 0, "body")),
+    "posture beyond a limit": (lambda s: s["robot"]["posture"].update(r_elbow=3.0),
+                               ("robot", "posture", "r_elbow")),
+    "repeated held axis": (lambda s: s.update(contacts={"points": [
+        {"name": "grip", "frame": "l_hand", "held_axes": [0, 0]}]}),
+        ("contacts", "points", 0, "held_axes")),
     "trajectory on a posture": (lambda s: s["tasks"][3].update(
         trajectory={"waypoints": [[0, 0, 0]]}), ("tasks", 3, "trajectory")),
     "fixed with bounds": (lambda s: s["parameters"]["target"].update(lower=[0, 0, 0]),

@@ -397,3 +397,24 @@ def test_a_worker_runs_a_spec_study_to_the_end(pg_api):
     assert study["best"]["relative"]["total"] <= 1.0
     # Classified by its finish rule as reaching is: the original attains the reference target.
     assert study["case"] == "reachable"
+
+
+def test_a_spec_that_fails_at_set_up_fails_its_study_with_the_reason(pg_api):
+    """A spec the API would refuse, stored by other means (an older version, a hand-written
+    row): the worker starting it fails the study with the problem's path, runs nothing."""
+    bad = copy.deepcopy(SPEC)
+    bad["tasks"][1]["frame"] = "r_hnd"
+    settings = pg_api.app_settings
+    with session_scope(settings.db_url, write=True) as session:
+        study = Study(state="queued", name="stored bad spec", scenario="spec",
+                      params={"spec": bad}, solver="cmaes", solver_options={}, seed=0,
+                      cost_convention="original", cost_weights={"tracking": 1.0})
+        session.add(study)
+        session.flush()
+        study_id = study.id
+    Executor(settings, Dispatcher(make_celery(settings))).advance_or_run(study_id)
+    got = pg_api.get(f"/studies/{study_id}").json()
+    assert got["state"] == "failed"
+    assert "invalid scenario" in got["reason"]
+    assert "tasks.1.frame: unknown frame 'r_hnd'" in got["reason"]
+    assert count(settings.db_url, Rollout) == 0
