@@ -2,7 +2,8 @@
 standing as built-in classes and as their shipped specs (the same rollouts), and of the
 6-parameter left-hand reach spec.
 
-Run: .venv/bin/python bench/spec_speed.py   (prints medians over REPEATS rollouts each)
+The built-in's and the spec's rollouts alternate, theta by theta, so that a machine whose load
+drifts slows both alike. Run: .venv/bin/python bench/spec_speed.py (prints medians).
 """
 
 from __future__ import annotations
@@ -16,24 +17,30 @@ import yaml
 from core.scenarios import make_scenario
 from core.scenarios.export import builtin_spec
 
-REPEATS = 7
+REPEATS = 9
 SPECS = pathlib.Path(__file__).parents[1] / "core" / "data" / "specs"
 STANDS = (-0.0057, -0.0898, 0.398)
 """A middle waypoint from which the supported robot stands (no fall)."""
 
 
-def rtf(scenario, theta=None) -> tuple[float, float]:
-    """(median real-time factor, median wall seconds) of rollouts at REPEATS thetas on the
-    segment from theta (default the original) to the box's centre: each plans its own CoM
-    trajectory, as a study's rollouts do."""
-    scenario.visual = False
+def thetas(scenario, theta=None) -> list[np.ndarray]:
+    """REPEATS thetas on the segment from theta (default the original) toward the box's
+    centre: each plans its own CoM trajectory, as a study's rollouts do."""
     theta = scenario.theta0 if theta is None else np.asarray(theta)
     centre = (scenario.lower + scenario.upper) / 2
-    scenario.run(theta)  # warm: set-up, compiled loop
-    runs = [scenario.run(theta + (centre - theta) * k / (2 * REPEATS)).summary
-            for k in range(1, REPEATS + 1)]
-    return (statistics.median(s["rtf"] for s in runs),
-            statistics.median(s["wall_s"] for s in runs))
+    return [theta + (centre - theta) * k / (2 * REPEATS) for k in range(REPEATS)]
+
+
+def paired(builtin, spec, theta=None) -> tuple[list[float], list[float]]:
+    """Real-time factors of the two scenarios' rollouts, alternating at each theta."""
+    for scenario in (builtin, spec):
+        scenario.visual = False
+        scenario.run(scenario.theta0 if theta is None else np.asarray(theta))  # warm
+    out = ([], [])
+    for t in thetas(builtin, theta):
+        for k, scenario in enumerate((builtin, spec)):
+            out[k].append(scenario.run(t).summary["rtf"])
+    return out
 
 
 def main() -> None:
@@ -43,13 +50,17 @@ def main() -> None:
         ("standing+support", make_scenario("standing", support=True),
          make_scenario("spec", spec=builtin_spec("standing", support=True)), STANDS),
     ]
-    print(f"{'case':18s} {'built-in RTF':>13s} {'spec RTF':>9s} {'spec/built-in':>14s}")
+    print(f"{'case':18s} {'built-in RTF':>13s} {'spec RTF':>9s} {'spec/built-in':>14s}"
+          "  (medians; ratio: median of the paired ratios)")
     for name, builtin, spec, theta in cases:
-        (b, bw), (s, sw) = rtf(builtin, theta), rtf(spec, theta)
-        print(f"{name:18s} {b:13.1f} {s:9.1f} {s / b:14.3f}   (wall {bw:.3f} s vs {sw:.3f} s)")
+        b, s = paired(builtin, spec, theta)
+        ratio = statistics.median(y / x for x, y in zip(b, s, strict=True))
+        print(f"{name:18s} {statistics.median(b):13.1f} {statistics.median(s):9.1f} "
+              f"{ratio:14.3f}")
     left = make_scenario("spec", spec=yaml.safe_load((SPECS / "left_reach.yaml").read_text()))
-    r, w = rtf(left)
-    print(f"{'left_reach (6-D)':18s} {'':13s} {r:9.1f}   (wall {w:.3f} s)")
+    left.visual = False
+    rtfs = [left.run(t).summary["rtf"] for t in thetas(left)]
+    print(f"{'left_reach (6-D)':18s} {'':13s} {statistics.median(rtfs):9.1f}")
 
 
 if __name__ == "__main__":
