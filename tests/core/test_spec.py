@@ -238,3 +238,14 @@ def test_cli_names_the_path_of_a_bad_spec(tmp_path, capsys):
     path.write_text(json.dumps(spec))
     assert tcopt(["spec", "check", str(path)]) == 2
     assert "tasks.1.frame: unknown frame 'r_hnd'" in capsys.readouterr().err
+
+
+def test_cli_optimizes_a_spec(capsys):
+    """`tcopt optimize --spec`: a 6-parameter study, two evaluations, one JSON object."""
+    path = str(SPECS / "left_reach.yaml")
+    assert tcopt(["optimize", "--spec", path, "--solver", "cmaes", "--budget", "2",
+                  "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["scenario"] == "spec" and out["evaluations"] == 2
+    assert len(out["original_theta"]) == len(out["best_theta"]) == 6
+    assert out["original"]["attained"] is False
