@@ -33,7 +33,7 @@ tcopt sweep reaching --targets "$targets" --solvers bo,cmaes --cost-convention p
     --name "paper conventions, every 5th target" --follow
 stamp "done"
 
-tcopt report 2 --beside 3 --out results/reaching
-tcopt export 2 --format csv --out results/reaching/export.csv
-tcopt export 3 --format csv --out results/reaching/export_paper.csv
+tcopt report 2 --beside 3 --out results/reaching_20targets
+tcopt export 2 --format csv --out results/reaching_20targets/export.csv
+tcopt export 3 --format csv --out results/reaching_20targets/export_paper.csv
 tcopt report --standing 1 2 3 4 --out results/standing
