@@ -4,8 +4,9 @@ The rule, in one sentence: **the next unit of work comes from the consumer (a sw
 standalone study) with the highest priority, standalone studies before sweeps at equal
 priority, then the one that used the fewest worker-seconds in the last `fair_window_s`
 (counted in whole `fair_quantum_s`); among consumers that tie on all three, the held unit's
-consumer, else the warm study's; inside the consumer, the held unit, else the warm study's
-queued rollout, else the oldest unit.**
+consumer, else the warm study's; inside the consumer, the held unit (a study's start only if
+none of the consumer's started studies is waiting), else the warm study's queued rollout,
+else the oldest queued rollout, else the oldest study not started.**
 
 - A unit is a queued rollout of an active study, or a study not started yet (its start and
   its original rollout, run by the same worker).
@@ -22,8 +23,14 @@ queued rollout, else the oldest unit.**
   running now. Counting in quanta makes near-equal consumers tie, so that a worker stays on
   its unit or its warm study where it costs at most one quantum of fairness. The waiting
   work, the priorities and the usage are read in one statement.
-- "Oldest" is the rollout's `enqueued_at` or the unstarted study's `created_at`: inside one
-  consumer the order is the broker's old FIFO.
+- Inside a consumer, what has started finishes before more starts: a sweep's 200 study
+  starts were all queued at once, and taking them in that order (the broker's old FIFO) left
+  every CMA-ES study waiting on its first generation behind all the starts while BO's
+  one-at-a-time studies ran through (seen in the 100-target sweep: 26 CMA-ES studies started,
+  none finished, at 25 BO studies done). Depth first, a sweep's results come in study by
+  study and a sweep stopped early leaves at most a few studies half done; the total work is
+  the same. A start's message passed over that way goes back to the broker like any other.
+- "Oldest" is the rollout's `enqueued_at`, then the unstarted study's `created_at`.
 
 Claims are atomic: each is a conditional UPDATE of a row first locked with
 SELECT ... FOR UPDATE SKIP LOCKED on PostgreSQL (workers racing for the same row take the
@@ -68,11 +75,19 @@ class Consumer:
     key: Key
     priority: int
     studies: set[int] = field(default_factory=set)
+    """Its studies with claimable work."""
+    unstarted: set[int] = field(default_factory=set)
+    """Those of them not started yet (the others have queued rollouts)."""
     used_s: float = 0.0
 
     @property
     def standalone(self) -> bool:
         return self.key[0] == "study"
+
+    @property
+    def started_waiting(self) -> bool:
+        """Whether a started study of this consumer has a queued rollout."""
+        return bool(self.studies - self.unstarted)
 
 
 Unit = tuple[str, int]
@@ -129,7 +144,7 @@ def _waiting_work() -> Select:
     queued_studies = select(Rollout.study_id).where(Rollout.state == "queued").distinct()
     return (
         select(literal_column("'work'"), Study.id, Study.sweep_id, Study.priority,
-               Sweep.priority, _none(Float()), _none(Rollout.started_at.type))
+               Sweep.priority, _none(Float()), _none(Rollout.started_at.type), Study.state)
         .outerjoin(Sweep, Sweep.id == Study.sweep_id)
         .where(
             Study.state.in_(STUDY_ACTIVE),
@@ -144,14 +159,15 @@ def _recent_time(cutoff: datetime) -> tuple[Select, Select]:
     finished = (
         select(literal_column("'finished'"), Rollout.study_id, Study.sweep_id,
                _none(Integer()), _none(Integer()), func.sum(Rollout.wall_s),
-               _none(Rollout.started_at.type))
+               _none(Rollout.started_at.type), _none(Study.state.type))
         .join(Study, Study.id == Rollout.study_id)
         .where(Rollout.state.in_(("done", "failed")), Rollout.heartbeat_at >= cutoff)
         .group_by(Rollout.study_id, Study.sweep_id)
     )  # fmt: skip
     running = (
         select(literal_column("'running'"), Rollout.study_id, Study.sweep_id,
-               _none(Integer()), _none(Integer()), _none(Float()), Rollout.started_at)
+               _none(Integer()), _none(Integer()), _none(Float()), Rollout.started_at,
+               _none(Study.state.type))
         .join(Study, Study.id == Rollout.study_id)
         .where(Rollout.state == "running")
     )  # fmt: skip
@@ -176,11 +192,15 @@ def consumers(
         statement = union_all(statement, *_recent_time(now - timedelta(seconds=window_s)))
     found: dict[Key, Consumer] = {}
     used: dict[Key, float] = {}
-    for kind, study_id, sweep_id, own, of_sweep, seconds, started in session.execute(statement):
+    for kind, study_id, sweep_id, own, of_sweep, seconds, started, state in session.execute(
+            statement):
         key = consumer_of(sweep_id, study_id)
         if kind == "work":
             priority = own if sweep_id is None else of_sweep
-            found.setdefault(key, Consumer(key, int(priority or 0))).studies.add(study_id)
+            consumer = found.setdefault(key, Consumer(key, int(priority or 0)))
+            consumer.studies.add(study_id)
+            if state == "queued":
+                consumer.unstarted.add(study_id)
         else:
             _add_time(used, key, seconds, started, now, window_s)
     for key, seconds in used.items():
@@ -255,14 +275,16 @@ def _claim_in(session: Session, consumer: Consumer, owner: str, warm: int | None
         rollout_id = _warm_rollout(session, warm)
         if rollout_id is not None and (rollout := claim(session, rollout_id, owner)):
             return Pick(rollout=rollout)
-    rollout = _oldest_queued(session, Rollout.id, Rollout.study_id, Rollout.enqueued_at,
-                             consumer.studies)
-    study = _oldest_queued(session, Study.id, Study.id, Study.created_at, consumer.studies)
-    older = study is not None and (rollout is None or rollout[1] is None or study[1] < rollout[1])
-    if older and claim_start(session, study[0]):
-        return Pick(start=study[0])
-    if rollout is not None and (claimed := claim(session, rollout[0], owner)):
-        return Pick(rollout=claimed)
+    if consumer.started_waiting:
+        rollout = _oldest_queued(session, Rollout.id, Rollout.study_id, Rollout.enqueued_at,
+                                 consumer.studies)
+        if rollout is not None and (claimed := claim(session, rollout[0], owner)):
+            return Pick(rollout=claimed)
+    if consumer.unstarted:
+        study = _oldest_queued(session, Study.id, Study.id, Study.created_at,
+                               consumer.unstarted)
+        if study is not None and claim_start(session, study[0]):
+            return Pick(start=study[0])
     return None
 
 
@@ -282,7 +304,9 @@ def pick(
     statement, no search)."""
     key = held.consumer if held is not None else None
     for consumer in ranked(session, warm_study, window_s, quantum_s, key):
-        if consumer.key == key and (picked := _claim_unit(session, held.unit, owner)):
+        mine = consumer.key == key and not (held.unit[0] == "study"
+                                            and consumer.started_waiting)
+        if mine and (picked := _claim_unit(session, held.unit, owner)):
             return picked
         picked = _claim_in(session, consumer, owner, warm_study)
         if picked is not None:

@@ -271,3 +271,34 @@ def test_a_message_pick_takes_three_statements(executor):
         event.remove(engine, "before_cursor_execute", count)
     assert job.rollout_id == own
     assert len(sent) == 3, sent
+
+
+def unstarted_member(url: str, sweep_study: int) -> int:
+    """A study of the same sweep as `sweep_study`, not started yet."""
+    with session_scope(url, write=True) as session:
+        return new_study(session, sweep_id=session.get(Study, sweep_study).sweep_id).id
+
+
+def test_inside_one_sweep_started_studies_finish_before_more_start(db_url):
+    """Depth first: the started study's queued rollouts go before a sibling's start, though
+    the sibling was made first (a sweep makes all its studies at once)."""
+    [started] = sweep(db_url, studies=1, queued=2)
+    fresh = unstarted_member(db_url, started)
+    with session_scope(db_url, write=True) as session:  # made before the started one's work
+        session.get(Study, fresh).created_at = utcnow() - timedelta(hours=1)
+    picks = [next_pick(db_url) for _ in range(3)]
+    assert [p.rollout.study_id for p in picks[:2]] == [started, started]
+    assert picks[2].start == fresh  # nothing else waits: now it starts
+
+
+def test_a_start_message_passes_to_a_started_studys_rollout(executor):
+    """The message of a study's start, while a started sibling waits: the sibling's rollout
+    runs, and the start's message goes back to the broker."""
+    [started] = sweep(executor.url, studies=1, queued=1)
+    fresh = unstarted_member(executor.url, started)
+    before = executor.dispatcher.queue_size()
+    job = executor.next_job(owed=("study", fresh))
+    assert job.study_id == started
+    assert executor.dispatcher.queue_size() == before + 1
+    with session_scope(executor.url) as session:
+        assert session.get(Study, fresh).state == "queued"
