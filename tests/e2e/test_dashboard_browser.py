@@ -8,7 +8,6 @@ asserted (timings belong in bench/, and software WebGL here is no user's browser
 
 from __future__ import annotations
 
-import os
 import re
 import socket
 import subprocess
@@ -30,20 +29,16 @@ from services.store.replay import encode
 from services.store.rollouts import RolloutResult, add_candidates, claim, record
 from services.store.studies import create_study
 from services.store.types import utcnow
+from tests.browser import CHROMIUM_ARGS, chromium
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "artifacts"
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--headless", "--enable-unsafe-swiftshader", "--disable-gpu",
-                 "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync", "--no-first-run"]  # fmt: skip
 TARGET = (0.36, -0.23, 0.50)
 STUDY_NAME = "dashboard e2e reach"
 STANDING_NAME = "dashboard e2e stand"
 VIEWPORT = {"width": 1280, "height": 1000}
 PANEL_X = 880  # the control panel's left edge at this width: the 3-D view is left of it
 
-pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs Debian's chromium")
 
 
 def result_of(rollout) -> RolloutResult:
@@ -147,9 +142,9 @@ def browser():
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as playwright:
-        chromium = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        yield chromium
-        chromium.close()
+        browser = playwright.chromium.launch(executable_path=chromium(), args=CHROMIUM_ARGS)
+        yield browser
+        browser.close()
 
 
 def open_page(browser, url: str):

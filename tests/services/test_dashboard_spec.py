@@ -8,7 +8,6 @@ evaluation, no theta box) and a 3-parameter study's box.
 from __future__ import annotations
 
 import copy
-import os
 import re
 import socket
 import time
@@ -42,13 +41,10 @@ from services.store.migrate import upgrade
 from services.store.replay import encode
 from services.store.rollouts import RolloutResult, add_candidates, claim, record
 from services.store.studies import create_study
+from tests.browser import CHROMIUM_ARGS, chromium
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"  # gitignored screenshots
 TARGET = (0.36, -0.23, 0.50)
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--headless", "--enable-unsafe-swiftshader", "--disable-gpu",
-                 "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync", "--no-first-run"]  # fmt: skip
 SIX_NAME, THREE_NAME = "spec six parameters", "spec three parameters"
 SIX_NAMES = tuple(f"{p}[{k}]" for p in ("com_middle", "com_goal") for k in range(3))
 
@@ -329,12 +325,10 @@ def dashboard(spec_database):
 
 @pytest.fixture(scope="module")
 def page(dashboard):
-    if not os.path.exists(CHROMIUM):
-        pytest.skip("needs Debian's chromium")
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        browser = playwright.chromium.launch(executable_path=chromium(), args=CHROMIUM_ARGS)
         tab = browser.new_page(viewport={"width": 1280, "height": 1000})
         errors: list[str] = []
         tab.on("pageerror", lambda error: errors.append(str(error)))
