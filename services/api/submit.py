@@ -137,17 +137,24 @@ def create_sweep_with_studies(session: Session, request: SweepCreate | SpecSweep
     )
     shared = request.model_dump(exclude={"targets", "solvers", "name", "scenario", "batch_size",
                                          "bo_preset"})
+    one_per_target = [{"scenario": "reaching", "target": target, **shared} for target in points]
+    return sweep, _add_studies(session, sweep, request, owner, ReachingStudy, one_per_target)
+
+
+def _add_studies(session: Session, sweep: Sweep, request, owner: str, model,
+                 per_value: list[dict]) -> list[Study]:  # fmt: skip
+    """A study per value and solver (BO's options to the BO studies only), named
+    `<sweep> #i solver`, owned by `owner`."""
     studies = []
-    for i, target in enumerate(points):
+    for i, fields in enumerate(per_value):
         for solver in request.solvers:
             bo = {"batch_size": request.batch_size, "bo_preset": request.bo_preset}
-            one = ReachingStudy(scenario="reaching", solver=solver, target=target,
-                                **(bo if solver == "bo" else {}), **shared)
-            fields = study_fields(one) | {"name": study_name(sweep.name, i, solver), "owner": owner}
-            studies.append(Study(sweep_id=sweep.id, state="queued", **fields))
+            one = model(solver=solver, **(bo if solver == "bo" else {}), **fields)
+            row = study_fields(one) | {"name": study_name(sweep.name, i, solver), "owner": owner}
+            studies.append(Study(sweep_id=sweep.id, state="queued", **row))
     session.add_all(studies)
     session.flush()
-    return sweep, studies
+    return studies
 
 
 def create_spec_sweep(session: Session, request: SpecSweep, owner: str = ADMIN
@@ -171,15 +178,8 @@ def create_spec_sweep(session: Session, request: SpecSweep, owner: str = ADMIN
     shared = request.model_dump(exclude={"values", "parameter", "solvers", "name", "scenario",
                                          "spec", "batch_size", "bo_preset"},
                                 exclude_none=True)
-    studies = []
-    for i, value in enumerate(values):
-        one_spec = spec | {"parameters": spec["parameters"] | {request.parameter: {"value": value}}}
-        for solver in request.solvers:
-            bo = {"batch_size": request.batch_size, "bo_preset": request.bo_preset}
-            one = SpecStudy(scenario="spec", solver=solver, spec=one_spec,
-                            **(bo if solver == "bo" else {}), **shared)
-            fields = study_fields(one) | {"name": study_name(sweep.name, i, solver), "owner": owner}
-            studies.append(Study(sweep_id=sweep.id, state="queued", **fields))
-    session.add_all(studies)
-    session.flush()
-    return sweep, studies
+    one_per_value = [
+        {"scenario": "spec", **shared,
+         "spec": spec | {"parameters": spec["parameters"] | {request.parameter: {"value": v}}}}
+        for v in values]
+    return sweep, _add_studies(session, sweep, request, owner, SpecStudy, one_per_value)
