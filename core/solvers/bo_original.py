@@ -24,6 +24,7 @@ from collections.abc import Sequence
 
 import cma
 import numpy as np
+from scipy.linalg import solve_triangular
 from sklearn.gaussian_process import GaussianProcessRegressor
 
 from core.solvers.base import Solver
@@ -49,9 +50,20 @@ def fit_gp(x_unit: np.ndarray, y: np.ndarray, rng: np.random.RandomState):
 
 
 def lower_confidence_bound(gp, points) -> np.ndarray:
-    """LCB = mean - par * sqrt(std), the square root as the original code took it."""
-    mean, std = gp.predict(np.atleast_2d(points), return_std=True)
-    return mean - PAR * np.sqrt(std)
+    """LCB = mean - par * sqrt(std), the square root as the original code took it.
+
+    mean = k*^T alpha and std^2 = k(x, x) - |L^-1 k*|^2 (negatives set to 0), computed from the
+    fitted GP with the operations of scikit-learn's ``predict`` (so the same values, bit for
+    bit; no target normalisation to undo) but without its per-call input validation, which was
+    most of the time of an ask's 10000 evaluations.
+    """
+    x = np.atleast_2d(np.asarray(points, dtype=float))
+    k_trans = gp.kernel_(x, gp.X_train_)
+    v = solve_triangular(gp.L_, k_trans.T, lower=True, check_finite=False)
+    variance = gp.kernel_.diag(x).copy()
+    variance -= np.einsum("ij,ji->i", v.T, v)
+    variance[variance < 0] = 0.0
+    return k_trans @ gp.alpha_ - PAR * np.sqrt(np.sqrt(variance))
 
 
 class OriginalBO(Solver):
@@ -96,7 +108,8 @@ class OriginalBO(Solver):
             gp = fit_gp(self._to_unit(np.array(self._x)), np.array(self._y), rng)
             start = rng.rand(self.lower.size)
             options = {"bounds": [0.0, 1.0], "maxfevals": ACQ_MAX_EVALS, "verbose": -9,
-                       "seed": np.nan, "randn": rng.randn}  # nan: the global generator untouched
+                       "seed": np.nan, "randn": rng.randn,  # nan: the global generator untouched
+                       "signals_filename": ""}  # no file to look for every iteration
 
             def lcb(points: list[np.ndarray]) -> list[float]:
                 return lower_confidence_bound(gp, points).tolist()

@@ -52,7 +52,8 @@ def test_lcb_is_the_mean_minus_par_times_the_square_root_of_the_std():
     gp = fit_gp(x, np.array([1.0, 1.3, 0.7, 2.0, 1.1, 0.9]), np.random.RandomState(2))
     points = rng.rand(5, 3)
     mean, std = gp.predict(points, return_std=True)
-    np.testing.assert_allclose(lower_confidence_bound(gp, points), mean - 10.0 * np.sqrt(std))
+    # Bit for bit: pycma's path through the LCB, so every ask, depends on the exact values.
+    np.testing.assert_array_equal(lower_confidence_bound(gp, points), mean - 10.0 * np.sqrt(std))
     assert PAR == 10.0
     kernel = gp.kernel_
     assert kernel.k2.nu == 10 and kernel.k2.length_scale_bounds == (0.1, 1e8)
