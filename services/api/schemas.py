@@ -317,7 +317,25 @@ class RandomTargets(Strict):
     seed: Seed = 0
 
 
-class SweepCreate(Strict):
+class SweepRules(Strict):
+    """The rules every sweep body shares; no fields, so each body keeps its own field order
+    (the OpenAPI document's)."""
+
+    @field_validator("bo_preset", check_fields=False)
+    @classmethod
+    def _preset_fits(cls, value, info):
+        _check_preset(value, info.data.get("solvers") or [], info.data.get("batch_size"))
+        return value
+
+    @field_validator("solvers", check_fields=False)
+    @classmethod
+    def _unique(cls, value: list[str]) -> list[str]:
+        if len(set(value)) != len(value):
+            raise ValueError("solvers repeat")
+        return value
+
+
+class SweepCreate(SweepRules):
     """One reaching study per target and solver."""
 
     scenario: Literal["reaching"] = "reaching"
@@ -346,24 +364,11 @@ class SweepCreate(Strict):
     bo_preset: BoPreset | None = Field(default=None, description=BO_PRESET_DOC)
     priority: Priority = 0
 
-    @field_validator("bo_preset")
-    @classmethod
-    def _preset_fits(cls, value, info):
-        _check_preset(value, info.data.get("solvers") or [], info.data.get("batch_size"))
-        return value
-
-    @field_validator("solvers")
-    @classmethod
-    def _unique(cls, value: list[str]) -> list[str]:
-        if len(set(value)) != len(value):
-            raise ValueError("solvers repeat")
-        return value
-
 
 SpecValue = Annotated[list[SpecCoordinate], Field(min_length=1, max_length=3)]
 
 
-class SpecSweep(Strict):
+class SpecSweep(SweepRules):
     """One study of the spec per value of one of its fixed parameters, and per solver."""
 
     scenario: Literal["spec"]
@@ -430,19 +435,6 @@ class SpecSweep(Strict):
             if len(v) != size:
                 raise ValueError(f"value {i} has {len(v)} coordinates; parameter {name!r} has "
                                  f"{size}")
-        return value
-
-    @field_validator("bo_preset")
-    @classmethod
-    def _preset_fits(cls, value, info):
-        _check_preset(value, info.data.get("solvers") or [], info.data.get("batch_size"))
-        return value
-
-    @field_validator("solvers")
-    @classmethod
-    def _unique(cls, value: list[str]) -> list[str]:
-        if len(set(value)) != len(value):
-            raise ValueError("solvers repeat")
         return value
 
 

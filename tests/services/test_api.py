@@ -116,6 +116,8 @@ def test_malformed_json_is_422(lite_api):
         ({"targets": "original", "solvers": ["bo", "bo"]}, "solvers"),
         ({"targets": "original", "solvers": ["pso"]}, "solvers"),
         ({"targets": "original", "scenario": "standing"}, "scenario"),
+        ({"targets": "original", "solvers": ["cmaes"], "bo_preset": "original"}, "bo_preset"),
+        ({"targets": "original", "batch_size": 4, "bo_preset": "original"}, "bo_preset"),
     ],
 )
 def test_invalid_sweep_is_422_naming_the_field(lite_api, body, field):
