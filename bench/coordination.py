@@ -94,7 +94,7 @@ def take_real_rollout(folder: Path) -> dict:
     scoring = {"cost_convention": DEFAULT_CONVENTION, "cost_weights": dict(DEFAULT_WEIGHTS)}
     scenario = execute.get_scenario("reaching", {"target": SAMPLE_TARGET} | scoring)
     job = execute.Job(0, 0, 0, "reaching", {"target": SAMPLE_TARGET}, scenario.theta0.tolist(),
-                      scoring)  # fmt: skip
+                      scoring, "cmaes")  # fmt: skip
     result = execute.simulate(job)
     assert result is not None and not result.failed, result
     (folder / "replay.bin").write_bytes(result.replay)
@@ -260,9 +260,9 @@ def install(probe: Probe) -> None:
     cache = advance_module.studies
     real_synced = cache.synced
 
-    def timed_synced(study, rollouts):
+    def timed_synced(study, finished):
         t0, c0 = time.perf_counter(), time.thread_time()
-        tco, batch = real_synced(study, rollouts)
+        tco, batch = real_synced(study, finished)
         probe.local.asked = study.solver
         probe.emit(k="ask", s=study.solver, d=time.perf_counter() - t0,
                    cpu=time.thread_time() - c0, n=len(batch))  # fmt: skip

@@ -108,19 +108,11 @@ def heartbeat(session: Session, rollout_id: int, owner: str) -> bool:
     return result.rowcount == 1
 
 
-def record(
-    session: Session, rollout: Rollout | int, result: RolloutResult, relative: dict | None
-) -> bool:
-    """Store a result unless one is stored already (first result wins); True if stored.
-
-    `rollout` is the row or its id (the write needs no read). The caller holds the study's
-    row lock, so advancement sees every result exactly once.
-    """
-    rollout_id = rollout if isinstance(rollout, int) else rollout.id
+def result_columns(result: RolloutResult) -> dict:
+    """The columns a result sets on its rollout row (JSON-safe: non-finite floats -> None)."""
     cost = result.cost or {}
-    values = {
+    return finite({
         "state": "failed" if result.failed else "done",
-        "finished_at": utcnow(),
         "error": result.error,
         "tracking": cost.get("tracking"),
         "goal": cost.get("goal"),
@@ -132,7 +124,19 @@ def record(
         "fell": result.fell,
         "wall_s": result.wall_s,
         "summary": result.summary,
-    }
+    })
+
+
+def record(
+    session: Session, rollout: Rollout | int, result: RolloutResult, relative: dict | None
+) -> bool:
+    """Store a result unless one is stored already (first result wins); True if stored.
+
+    `rollout` is the row or its id (the write needs no read). The caller holds the study's
+    row lock, so advancement sees every result exactly once.
+    """
+    rollout_id = rollout if isinstance(rollout, int) else rollout.id
+    values = result_columns(result) | {"finished_at": utcnow()}
     if relative is not None:
         values |= {f"rel_{key}": relative[key] for key in ("total", "tracking", "goal", "energy")}
     stored = session.execute(

@@ -18,7 +18,7 @@ from services.store.models import ROLLOUT_PENDING, STUDY_ACTIVE, Rollout, Study
 from services.store.rollouts import add_candidates
 from services.store.types import utcnow
 from services.worker.scenarios import get_scenario
-from services.worker.study_state import StudyCache
+from services.worker.study_state import StudyCache, finished_of
 
 log = logging.getLogger(__name__)
 
@@ -30,6 +30,33 @@ HISTORY_COLUMNS = (
 )  # fmt: skip
 """What advancing needs of each rollout: Algorithm 1's history, the attained flags and the
 last generation's number."""
+
+
+def history(session: Session, study_id: int) -> list[Rollout]:
+    """The study's rollouts in index order, with :data:`HISTORY_COLUMNS` only."""
+    return list(session.scalars(
+        select(Rollout)
+        .where(Rollout.study_id == study_id)
+        .order_by(Rollout.index)
+        .options(load_only(*HISTORY_COLUMNS))
+        .execution_options(populate_existing=True)
+    ))  # fmt: skip
+
+
+def ask_ahead(study: Study, rollouts: list[Rollout], index: int, told: tuple) -> None:
+    """Tell this process's warm copy of the study the outcome `told` of its evaluation `index`
+    before that is stored, so that an ask it completes runs now, outside any lock.
+
+    :func:`advance`, under the lock, then finds the batch asked (a cache hit) and still
+    decides from the rows alone; if they differ from what was told here (another attempt
+    stored its result first), the store forgets the warm copy.
+    """
+    if study.state not in STUDY_ACTIVE or study.theta0 is None:
+        return
+    try:
+        studies.synced(study, finished_of(rollouts) | {index: told})
+    except Exception:  # advance meets the same error under the lock and fails the study
+        studies.forget(study.id)
 
 
 def scenario_box(study: Study) -> dict:
@@ -87,22 +114,14 @@ def advance(
     )
     if session.scalar(pending.limit(1)) is not None:
         return []  # the batch is still running: the last result will advance it
-    rollouts = list(
-        session.scalars(
-            select(Rollout)
-            .where(Rollout.study_id == study.id)
-            .order_by(Rollout.index)
-            .options(load_only(*HISTORY_COLUMNS))
-            .execution_options(populate_existing=True)
-        )
-    )
+    rollouts = history(session, study.id)
     if study.theta0 is None:
         if box is None:
             raise ValueError(f"study {study.id} has not started: pass its scenario box")
         for key, value in box.items():
             setattr(study, key, value)
     try:
-        tco, batch = studies.synced(study, rollouts)
+        tco, batch = studies.synced(study, finished_of(rollouts))
     except Exception as exc:  # a solver or study error ends this study, not the worker
         studies.forget(study.id)
         log.exception("study %s cannot advance", study.id)

@@ -32,13 +32,14 @@ from services.settings import Settings
 from services.store.db import session_scope
 from services.store.models import ROLLOUT_PENDING, STUDY_ACTIVE, Rollout, Study
 from services.store.replay import encode
-from services.store.rollouts import RolloutResult, claim, record
+from services.store.rollouts import RolloutResult, claim, record, result_columns
 from services.store.studies import lock_study, lock_study_with_original
-from services.worker.advance import advance, fail, scenario_box
+from services.worker.advance import advance, ask_ahead, fail, history, scenario_box, studies
 from services.worker.dispatch import Dispatcher
 from services.worker.heartbeat import Heartbeat
 from services.worker.scenarios import get_scenario
 from services.worker.schedule import Held, Pick, Unit, pick, waiting
+from services.worker.study_state import outcome
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +60,7 @@ class Job:
     theta: list[float]
     scoring: dict
     """The study's cost convention and weights (keyword arguments of the scenario)."""
+    solver: str
 
 
 def simulate(job: Job, should_stop: Callable[[], bool] | None = None) -> RolloutResult | None:
@@ -137,7 +139,7 @@ class Executor:
     def _job(self, session, rollout: Rollout) -> Job:
         study = session.get(Study, rollout.study_id)
         return Job(rollout.id, study.id, rollout.index, study.scenario, study.params,
-                   rollout.theta, scoring(study))
+                   rollout.theta, scoring(study), study.solver)
 
     def _pick(self, session, warm_study: int | None, held: Held | None = None) -> Pick | None:
         return pick(session, self.owner, warm_study, held=held,
@@ -216,18 +218,34 @@ class Executor:
                 return
             job = self._store(job, result)
 
+    def _ask_ahead(self, job: Job, result: RolloutResult) -> None:
+        """Tell the warm study this result before the store's transaction (a read of its
+        history, no lock): a BO study asks after each result, and that ask (a GP fit and an
+        acquisition search, ~0.9 s for the original preset at 50 observations) would else run
+        under the study lock and, on SQLite, the database's one write lock."""
+        columns = result_columns(result)
+        with session_scope(self.url) as session:
+            study = session.get(Study, job.study_id)
+            rollouts = [] if study is None else history(session, job.study_id)
+        if study is not None:
+            ask_ahead(study, rollouts, job.index,
+                      outcome(job.theta, columns["state"], columns["j_c"], columns["error"]))
+
     def _store(self, job: Job, result: RolloutResult) -> Job | None:
         """Write the result, advance the study; if that queued a new batch, pick the next
         unit by the rule (warm: this study) and queue a message for each other new rollout."""
         start = None
+        if job.solver == "bo":  # CMA-ES asks once a generation, ~2 ms: under the lock
+            self._ask_ahead(job, result)
         with session_scope(self.url, write=True) as session:
             study, original = lock_study_with_original(session, job.study_id)
             # the original is the reference of the relative costs
             reference = result.cost if job.index == 0 else original
             stored = record(session, job.rollout_id, result,
                             relative(result.cost, reference, study))  # fmt: skip
-            if not stored:
-                return None  # another attempt stored its result first
+            if not stored:  # another attempt stored its result first
+                studies.forget(job.study_id)  # its told outcome may not be this one
+                return None
             new_ids = advance(session, study, self.settings.max_failures)
             held = Held(("rollout", new_ids[0]), study) if new_ids else None
             picked = self._pick(session, job.study_id, held) if new_ids else None

@@ -31,13 +31,15 @@ def fresh_study(study: Study) -> TCOStudy:
     return TCOStudy(solver, theta0, budget=study.budget)
 
 
+def outcome(theta: list[float], state: str, j_c: float | None, error: str | None) -> tuple:
+    """What a finished rollout tells the study: its j_c, or None and the error."""
+    return (theta, j_c, None) if state == "done" else (theta, None, error)
+
+
 def finished_of(rollouts: list[Rollout]) -> Finished:
-    """What each finished rollout tells the study: its j_c, or None and the error."""
-    return {
-        r.index: (r.theta, r.j_c, None) if r.state == "done" else (r.theta, None, r.error)
-        for r in rollouts
-        if r.state in ("done", "failed")
-    }
+    """The outcome of each finished rollout, by index."""
+    return {r.index: outcome(r.theta, r.state, r.j_c, r.error)
+            for r in rollouts if r.state in ("done", "failed")}  # fmt: skip
 
 
 def catch_up(tco: TCOStudy, finished: Finished) -> list[Candidate]:
@@ -64,12 +66,12 @@ class StudyCache:
         self.capacity = capacity
         self._studies: OrderedDict[int, tuple[datetime, TCOStudy]] = OrderedDict()
 
-    def synced(self, study: Study, rollouts: list[Rollout]) -> tuple[TCOStudy, list[Candidate]]:
-        """The study told every finished rollout, and its next batch ([] when done).
+    def synced(self, study: Study, finished: Finished) -> tuple[TCOStudy, list[Candidate]]:
+        """The study told every finished rollout (:func:`finished_of` the rows), and its next
+        batch ([] when done).
 
         A cached study told something the rows do not hold (a rolled-back write) is dropped.
         """
-        finished = finished_of(rollouts)
         born, tco = self._studies.pop(study.id, (None, None))
         if (tco is None or born != study.created_at  # another database's study of this id
                 or not {e.index for e in tco.history} <= finished.keys()):

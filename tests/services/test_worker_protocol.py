@@ -7,6 +7,7 @@ so that the service's driving of Algorithm 1 can be compared with core's serial 
 from __future__ import annotations
 
 import logging
+import sqlite3
 import threading
 import time
 from collections import Counter
@@ -15,9 +16,11 @@ from datetime import timedelta
 
 import numpy as np
 import pytest
-from sqlalchemy import event, select, update
+from sqlalchemy import event, select, text, update
+from sqlalchemy.exc import OperationalError
 
 from core.solvers import make_solver
+from core.solvers.bo import BayesianOptimization
 from core.study import TCOStudy, run_study
 from services.settings import Settings
 from services.store.db import get_engine, session_scope
@@ -125,6 +128,53 @@ def test_service_drives_algorithm_1_like_the_serial_loop(executor, solver):
         assert {r.generation for r in rollouts[1:8]} == {1}  # a whole generation at once
     assert study.case in ("reachable", "possibly_reachable", "unreachable")
     assert queued(executor, study_id) == []
+
+
+def study_lock_is_free(url: str, study_id: int) -> bool:
+    """Could another worker write now: take the study's row lock (PostgreSQL), the database's
+    one write lock (SQLite), without waiting."""
+    engine = get_engine(url)
+    if engine.dialect.name == "sqlite":
+        connection = sqlite3.connect(engine.url.database, timeout=0)
+        try:
+            connection.execute("BEGIN IMMEDIATE")
+            connection.rollback()
+            return True
+        except sqlite3.OperationalError:  # database is locked
+            return False
+        finally:
+            connection.close()
+    with engine.connect() as connection:
+        try:
+            connection.execute(text("SELECT id FROM studies WHERE id = :id FOR UPDATE NOWAIT"),
+                               {"id": study_id})  # fmt: skip
+            return True
+        except OperationalError:  # lock not available
+            return False
+        finally:
+            connection.rollback()
+
+
+def test_a_bo_ask_runs_with_the_study_unlocked(executor, monkeypatch):
+    """BO asks after every result (the original preset's ask: ~1 s): the worker tells its warm
+    study the result before the store's transaction, so the ask holds neither the study's row
+    lock nor SQLite's write lock; the study runs as the serial loop's."""
+    free = []
+    real_ask = BayesianOptimization.ask
+
+    def ask(self, n=None):
+        free.append(study_lock_is_free(executor.url, study_id))
+        return real_ask(self, n)
+
+    monkeypatch.setattr(BayesianOptimization, "ask", ask)
+    study_id = new_study(executor, "bo", budget=7)
+    drive(executor, study_id)
+    study, rollouts = rows(executor, study_id)
+    assert len(free) >= len(rollouts) - 1 >= 3 and all(free), free  # each result asks once
+    expected = serial(study)
+    assert study.reason == expected.reason and study.best_index == expected.best_index
+    for row, evaluation in zip(rollouts, expected.history, strict=True):
+        assert np.allclose(row.theta, evaluation.theta)
 
 
 def test_a_result_written_twice_is_stored_once(executor):
