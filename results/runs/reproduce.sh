@@ -13,19 +13,20 @@ export TCOPT_API_URL=http://127.0.0.1:8712
 PATH="$PWD/.venv/bin:$PATH"
 runs=results/runs
 mkdir -p "$TCOPT_DATA_DIR"
+# A new database starts the logs afresh; parts run later into the same one append to them.
+[ -s "$TCOPT_DATA_DIR/tcopt.db" ] || for log in sweeps timeline load; do : > "$runs/$log.log"; done
 
 tcopt up --workers 2 --port 8712 --no-dashboard > "$TCOPT_DATA_DIR/up.log" 2>&1 &
 stack=$!
 trap 'kill -INT $stack 2>/dev/null; kill $sampler 2>/dev/null; wait $stack 2>/dev/null' EXIT
 until curl -sf "$TCOPT_API_URL/health" > /dev/null; do sleep 1; done
 while true; do echo "$(date -u +%T) $(cut -d' ' -f1-3 /proc/loadavg)"; sleep 30; done \
-    > "$runs/load.log" &
+    >> "$runs/load.log" &
 sampler=$!
 
 stamp() { echo "$(date -u +%T) $*" | tee -a "$runs/timeline.log"; }
 parts=" ${PARTS:-standing original paper} "
 part() { [[ "$parts" == *" $1 "* ]]; }
-: > "$runs/timeline.log"
 # The four standing studies at once (BO asks one point at a time: two studies keep both
 # workers busy), then each sweep alone.
 ids=()
@@ -40,25 +41,29 @@ if part standing; then
     done
     for id in "${ids[@]}"; do tcopt status "$id" --follow; done
 fi
-sweeps=0  # a fresh database numbers the sweeps 1, 2 in the order they are made
+# A sweep's id is read from its "sweep N submitted" line, so parts run at different times
+# into one DATA_DIR still find each other (the report shows the latest of each beside).
+sweep() {  # NAME ARGS...: submit and follow to the end
+    local name=$1; shift
+    tcopt sweep reaching --targets original --solvers bo,cmaes "$@" --name "$name" --follow \
+        | tee -a "$runs/sweeps.log"
+}
+latest() { sed -n "s/^sweep \([0-9]*\) submitted: .*($1)\$/\1/p" "$runs/sweeps.log" | tail -1; }
 if part original; then
     stamp "reaching sweep, original conventions"
-    tcopt sweep reaching --targets original --solvers bo,cmaes --cost-convention original \
-        --bo-preset original --name "original conventions" --follow
-    sweeps=$((sweeps + 1)); original=$sweeps
+    sweep "original conventions" --cost-convention original --bo-preset original
 fi
 if part paper; then
     stamp "reaching sweep, paper conventions"
-    tcopt sweep reaching --targets original --solvers bo,cmaes --cost-convention paper \
-        --name "paper conventions" --follow
-    sweeps=$((sweeps + 1)); paper=$sweeps
+    sweep "paper conventions" --cost-convention paper
 fi
+original=$(latest "original conventions"); paper=$(latest "paper conventions")
 stamp "done"
 
-if part original; then
-    beside=(); part paper && beside=(--beside "$paper")
+if [ -n "$original" ]; then
+    beside=(); [ -n "$paper" ] && beside=(--beside "$paper")
     tcopt report "$original" "${beside[@]}" --out results/reaching
     tcopt export "$original" --format csv --out results/reaching/export.csv
 fi
-part paper && tcopt export "$paper" --format csv --out results/reaching/export_paper.csv
+[ -n "$paper" ] && tcopt export "$paper" --format csv --out results/reaching/export_paper.csv
 if part standing; then tcopt report --standing "${ids[@]}" --out results/standing; fi
