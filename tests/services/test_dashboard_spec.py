@@ -350,6 +350,18 @@ def session_showing(dashboard, study_id: int, timeout_s: float = 60.0):
     raise AssertionError(f"the tab did not show study {study_id}")
 
 
+def nodes_drawn(session, names: tuple[str, ...], timeout_s: float = 60.0) -> dict:
+    """The study scene's nodes once all of `names` are drawn (the scene fills in as the
+    study's rows load)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        nodes = session.study_scene._nodes
+        if all(name in nodes for name in names):
+            return nodes
+        time.sleep(0.2)
+    raise AssertionError(f"the scene did not draw {names}: it has {sorted(nodes)}")
+
+
 def test_a_six_parameter_study_shows_parallel_coordinates_and_no_box(page, dashboard,
                                                                      spec_database):  # fmt: skip
     _, six, _ = spec_database
@@ -376,14 +388,14 @@ def test_a_three_parameter_study_shows_its_box_and_thetas(page, dashboard, spec_
     page.get_by_label("Open", exact=True).first.click()
     page.get_by_role("option", name=re.compile(THREE_NAME)).first.click()
     session = session_showing(dashboard, three)
-    nodes = session.study_scene._nodes
+    nodes = nodes_drawn(session, ("box", "thetas", "selected", "mark0"))
     lower, upper = (np.array(v) for v in spec_bounds(builtin_spec("reaching", target=TARGET)))
     np.testing.assert_allclose(nodes["box"].dimensions, upper - lower, atol=1e-6)
     np.testing.assert_allclose(nodes["box"].position, (lower + upper) / 2, atol=1e-6)
     assert len(nodes["thetas"].points) == len(THREE_RELATIVES)
-    assert "selected" in nodes and "mark0" in nodes
     page.get_by_text("com_goal[2]", exact=True).first.wait_for(timeout=30_000)  # the table
-    assert page.locator("svg.parallel-coordinates:visible").count() == 0
+    # the six-parameter study's chart goes once the browser has applied the switch
+    page.locator("svg.parallel-coordinates").first.wait_for(state="hidden", timeout=30_000)
     page.wait_for_selector("text=first frame of #1", timeout=60_000)
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=ARTIFACTS / "dashboard_spec_three.png")
