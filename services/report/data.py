@@ -120,6 +120,16 @@ def energy_shares(url: str, sweep_id: int) -> list[tuple[str, str | None, float]
             for solver, case, weights, e, t, j in rows if e is not None and t and j]
 
 
+def best_fell(url: str, sweep_id: int) -> set[int]:
+    """The studies of the sweep whose best rollout fell."""
+    with session_scope(url) as session:
+        return set(session.scalars(
+            select(Study.id)
+            .join(Rollout, (Rollout.study_id == Study.id) & (Rollout.index == Study.best_index))
+            .where(Study.sweep_id == sweep_id, Rollout.fell.is_(True))
+        ))  # fmt: skip
+
+
 def lowest_body_heights(url: str, study_ids: list[int]) -> list[float]:
     """The lowest robot body height of every stored rollout of the studies that has one."""
     with session_scope(url) as session:

@@ -10,6 +10,7 @@ from core.costs import CostConvention
 from services.report import seed
 from services.report.data import (
     SweepData,
+    best_fell,
     energy_shares,
     load_sweep,
     lowest_body_heights,
@@ -158,11 +159,14 @@ def checks_section(items) -> str:
     return table(["goal (issue 13)", "held", "ours"], [[s, mark[h], n] for s, h, n in items])
 
 
-def snapshot_study(data: SweepData) -> dict | None:
-    """The target to draw: the possibly reachable study whose best improved most, else the
-    study whose best improved most."""
+def snapshot_study(data: SweepData, fallen: set[int]) -> dict | None:
+    """The target to draw (Fig. 5 shows a reach that works): the possibly reachable study
+    whose best improved most without falling, else any study's such best, else any best.
+    `fallen`: the studies whose best rollout fell."""
     rows = [r for r in data.rows if r["rel_total"] is not None and r["best_index"]]
-    preferred = [r for r in rows if r["case"] == "possibly_reachable"] or rows
+    standing = [r for r in rows if r["study_id"] not in fallen]
+    preferred = ([r for r in standing if r["case"] == "possibly_reachable"] or standing
+                 or rows)  # fmt: skip
     return min(preferred, key=lambda r: r["rel_total"], default=None)
 
 
@@ -218,7 +222,7 @@ def write_reaching_report(url: str, sweep_id: int, out: Path, command: str,
         energy_section(url, runs),
         f"## Goals ({data.label})", checks_section(items),
     ]  # fmt: skip
-    pick = snapshot_study(data) if snapshots else None
+    pick = snapshot_study(data, best_fell(url, data.id)) if snapshots else None
     if pick is not None:
         study, original, best = study_rollout_pair(url, pick["study_id"])
         target = ", ".join(f"{v:.2f}" for v in study.params["target"])

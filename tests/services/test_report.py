@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import re
+from types import SimpleNamespace
 
 import imageio.v3 as iio
 import numpy as np
@@ -18,6 +19,7 @@ from sqlalchemy import select
 from services.cli import main
 from services.report import seed, snapshots
 from services.report.markdown import mean_std, num
+from services.report.reaching import snapshot_study
 from services.settings import Settings
 from services.store.db import session_scope
 from services.store.migrate import upgrade
@@ -174,3 +176,18 @@ def test_render_writes_a_gif_of_a_stored_rollout(run, tmp_path, capsys):
     assert main(["render", str(rollout_id), "--out", str(tmp_path / "x.avi"), "--db", url]) == 2
     assert main(["render", "123456", "--out", str(path), "--db", url]) == 2
     assert "no rollout 123456" in capsys.readouterr().err
+
+
+def test_the_snapshot_study_is_a_best_that_stands():
+    """Fig. 5 shows a reach that works: the possibly reachable best that improved most among
+    those that did not fall, else any standing best, else any best."""
+    def study(study_id, case, rel_total):
+        return {"study_id": study_id, "case": case, "rel_total": rel_total, "best_index": 3}
+
+    rows = [study(1, "possibly_reachable", 0.2), study(2, "possibly_reachable", 0.4),
+            study(3, "unreachable", 0.1), study(4, "possibly_reachable", None)]
+    data = SimpleNamespace(rows=rows)
+    assert snapshot_study(data, fallen=set())["study_id"] == 1
+    assert snapshot_study(data, fallen={1})["study_id"] == 2
+    assert snapshot_study(data, fallen={1, 2})["study_id"] == 3
+    assert snapshot_study(data, fallen={1, 2, 3})["study_id"] == 3  # all fell: the lowest
