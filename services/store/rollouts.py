@@ -138,11 +138,11 @@ def record(
     rollout_id = rollout if isinstance(rollout, int) else rollout.id
     values = result_columns(result) | {"finished_at": utcnow()}
     if relative is not None:
-        values |= {f"rel_{key}": relative[key] for key in ("total", "tracking", "goal", "energy")}
+        values |= finite({f"rel_{k}": relative[k] for k in ("total", "tracking", "goal", "energy")})
     stored = session.execute(
         update(Rollout)
         .where(Rollout.id == rollout_id, Rollout.state.in_(ROLLOUT_PENDING))
-        .values(**finite(values))
+        .values(**values)
     )
     if stored.rowcount != 1:
         return False

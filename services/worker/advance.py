@@ -51,7 +51,7 @@ def ask_ahead(study: Study, rollouts: list[Rollout], index: int, told: tuple) ->
     decides from the rows alone; if they differ from what was told here (another attempt
     stored its result first), the store forgets the warm copy.
     """
-    if study.state not in STUDY_ACTIVE or study.theta0 is None:
+    if study.state not in STUDY_ACTIVE:
         return
     try:
         studies.synced(study, finished_of(rollouts) | {index: told})

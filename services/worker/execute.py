@@ -235,7 +235,8 @@ class Executor:
         """Write the result, advance the study; if that queued a new batch, pick the next
         unit by the rule (warm: this study) and queue a message for each other new rollout."""
         start = None
-        if job.solver == "bo":  # CMA-ES asks once a generation, ~2 ms: under the lock
+        asks_ahead = job.solver == "bo"  # CMA-ES asks once a generation, ~2 ms: under the lock
+        if asks_ahead:
             self._ask_ahead(job, result)
         with session_scope(self.url, write=True) as session:
             study, original = lock_study_with_original(session, job.study_id)
@@ -244,7 +245,8 @@ class Executor:
             stored = record(session, job.rollout_id, result,
                             relative(result.cost, reference, study))  # fmt: skip
             if not stored:  # another attempt stored its result first
-                studies.forget(job.study_id)  # its told outcome may not be this one
+                if asks_ahead:
+                    studies.forget(job.study_id)  # its told outcome may not be this one
                 return None
             new_ids = advance(session, study, self.settings.max_failures)
             held = Held(("rollout", new_ids[0]), study) if new_ids else None

@@ -338,28 +338,19 @@ def page(dashboard):
         assert not errors, errors
 
 
-def session_showing(dashboard, study_id: int, timeout_s: float = 60.0):
-    """The (only) tab's session once it shows `study_id` with its overlays drawn."""
+def session_showing(dashboard, study_id: int, nodes: tuple[str, ...] = (),
+                    timeout_s: float = 60.0):  # fmt: skip
+    """The (only) tab's session once it shows `study_id` with its overlays drawn (all of
+    `nodes`, if named: the scene fills in as the study's rows load)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         sessions = list(dashboard.sessions.values())
-        if sessions and sessions[0].study is not None and sessions[0].study.id == study_id \
-                and sessions[0].study_scene._nodes:  # fmt: skip
-            return sessions[0]
+        if sessions and sessions[0].study is not None and sessions[0].study.id == study_id:
+            drawn = sessions[0].study_scene._nodes
+            if drawn and all(name in drawn for name in nodes):
+                return sessions[0]
         time.sleep(0.2)
-    raise AssertionError(f"the tab did not show study {study_id}")
-
-
-def nodes_drawn(session, names: tuple[str, ...], timeout_s: float = 60.0) -> dict:
-    """The study scene's nodes once all of `names` are drawn (the scene fills in as the
-    study's rows load)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        nodes = session.study_scene._nodes
-        if all(name in nodes for name in names):
-            return nodes
-        time.sleep(0.2)
-    raise AssertionError(f"the scene did not draw {names}: it has {sorted(nodes)}")
+    raise AssertionError(f"the tab did not show study {study_id} with {nodes} drawn")
 
 
 def test_a_six_parameter_study_shows_parallel_coordinates_and_no_box(page, dashboard,
@@ -387,8 +378,8 @@ def test_a_three_parameter_study_shows_its_box_and_thetas(page, dashboard, spec_
     session_showing(dashboard, six)
     page.get_by_label("Open", exact=True).first.click()
     page.get_by_role("option", name=re.compile(THREE_NAME)).first.click()
-    session = session_showing(dashboard, three)
-    nodes = nodes_drawn(session, ("box", "thetas", "selected", "mark0"))
+    session = session_showing(dashboard, three, nodes=("box", "thetas", "selected", "mark0"))
+    nodes = session.study_scene._nodes
     lower, upper = (np.array(v) for v in spec_bounds(builtin_spec("reaching", target=TARGET)))
     np.testing.assert_allclose(nodes["box"].dimensions, upper - lower, atol=1e-6)
     np.testing.assert_allclose(nodes["box"].position, (lower + upper) / 2, atol=1e-6)
